@@ -1,0 +1,320 @@
+"""Typed, validated configuration of the roundabout world.
+
+Every config is a frozen dataclass; each field's docstring-comment gives its unit. Bad values
+raise ``ValueError`` naming the field, and :func:`apply_overrides` rejects unknown keys by
+name, so a typo never silently falls back to a default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+NOISE_MODELS = ("lane_specific", "lane_agnostic", "none")
+
+
+def _require(ok: bool, name: str, value: object, expected: str) -> None:
+    """Raise ``ValueError`` naming ``name`` when ``ok`` is false."""
+    if not ok:
+        raise ValueError(f"invalid config value {name}={value!r}: expected {expected}")
+
+
+def _positive(obj: object, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _require(
+            isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+            name,
+            value,
+            "a finite number > 0",
+        )
+
+
+def _non_negative(obj: object, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _require(
+            isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+            name,
+            value,
+            "a finite number >= 0",
+        )
+
+
+@dataclass(frozen=True)
+class RoadConfig:
+    """Geometry of the dual-lane roundabout (DESIGN.md, "Road geometry")."""
+
+    lane_width: float = 4.0
+    """Width of every lane [m]."""
+    inner_radius: float = 20.0
+    """Centreline radius of the inner ring lane (``l = 0``) [m]; the outer lane is one lane
+    width further out."""
+    arm_length: float = 50.0
+    """Length of the straight part of the longest entry/exit lane of each arm [m]."""
+    entry_arc_radius: float = 15.0
+    """Radius of the tangent arcs joining the entry lanes to the ring [m]."""
+    exit_arc_radius: float = 15.0
+    """Radius of the tangent arcs joining the ring to the exit lanes [m]."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "lane_width", "inner_radius", "arm_length", "entry_arc_radius",
+                  "exit_arc_radius")
+        _require(self.inner_radius > 2.5 * self.lane_width, "inner_radius", self.inner_radius,
+                 f"> 2.5 * lane_width = {2.5 * self.lane_width} so the island and the "
+                 "entry lanes fit")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Footprint shared by all vehicles."""
+
+    length: float = 4.5
+    """Vehicle length [m]."""
+    width: float = 1.8
+    """Vehicle width [m]."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "length", "width")
+
+
+@dataclass(frozen=True)
+class DynamicsConfig:
+    """Kinematics, control limits, lane keeping and lane changing (paper Sec. III-A)."""
+
+    dt: float = 0.2
+    """Simulation and planning time step [s]."""
+    v_max: float = 10.0
+    """Speed bound; speeds are saturated to ``[0, v_max]`` [m/s]."""
+    v_des: float = 6.0
+    """Desired CAV speed [m/s]."""
+    a_max: float = 3.0
+    """Bound on the CAV acceleration command ``|a|`` [m/s^2]."""
+    phi_dot_max: float = 1.0
+    """Bound on the relative heading rate command ``|phi_dot|`` [rad/s]."""
+    lk_lateral_time: float = 1.2
+    """Lane keeper: time constant for closing the lateral offset [s]."""
+    lk_heading_time: float = 0.4
+    """Lane keeper: time constant for reaching the desired relative heading [s]."""
+    lk_max_heading: float = 0.35
+    """Lane keeper: largest relative heading it asks for [rad]."""
+    lk_full_speed: float = 2.0
+    """Lane keeper: below this speed its heading rate is scaled down linearly [m/s]."""
+    lc_front_gap: float = 8.0
+    """Gap condition Z: no vehicle in the target lane within this arc distance ahead
+    (centre to centre) [m]."""
+    lc_rear_gap: float = 10.0
+    """Gap condition Z: no vehicle in the target lane within this arc distance behind
+    (centre to centre) [m]."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "dt", "v_max", "v_des", "a_max", "phi_dot_max", "lk_lateral_time",
+                  "lk_heading_time", "lk_max_heading", "lk_full_speed", "lc_front_gap",
+                  "lc_rear_gap")
+        _require(self.v_des <= self.v_max, "v_des", self.v_des, f"<= v_max = {self.v_max}")
+        _require(self.lk_max_heading < math.pi / 2, "lk_max_heading", self.lk_max_heading,
+                 "< pi/2")
+
+
+@dataclass(frozen=True)
+class HdvConfig:
+    """Human driver model: IDM, gap acceptance, lane plan and noise (DESIGN.md)."""
+
+    v0_mean: float = 6.5
+    """Mean desired speed [m/s]."""
+    v0_spread: float = 0.15
+    """Per-driver desired speed is uniform in ``v0_mean * (1 +- v0_spread)`` [-]."""
+    time_headway: float = 1.5
+    """IDM safe time headway ``T`` [s]."""
+    min_gap: float = 2.0
+    """IDM jam distance ``s0`` (bumper to bumper) [m]."""
+    accel: float = 1.5
+    """IDM maximum acceleration ``a`` [m/s^2]."""
+    decel: float = 2.0
+    """IDM comfortable deceleration ``b`` [m/s^2]."""
+    delta: float = 4.0
+    """IDM acceleration exponent [-]."""
+    brake_max: float = 6.0
+    """Physical braking limit of a human driver [m/s^2]."""
+    crit_gap_min: float = 2.5
+    """Per-driver critical gap is uniform in ``[crit_gap_min, crit_gap_max]`` [s]."""
+    crit_gap_max: float = 4.5
+    """See ``crit_gap_min`` [s]."""
+    exit_gap_factor: float = 0.6
+    """Critical gap for crossing the outer lane when leaving from the inner lane, as a share
+    of the driver's entry critical gap [-]."""
+    look_ahead: float = 80.0
+    """Distance along the route within which leaders and conflict points are seen [m]."""
+    exit_lane_change_prob: float = 0.3
+    """Share of inner-lane HDV routes (left turns, U-turns) planned to move to the outer lane
+    before leaving [-]."""
+    noise_model: str = "lane_specific"
+    """``"lane_specific"`` (outer lane noisier), ``"lane_agnostic"`` (both lanes the mean of the
+    two multipliers) or ``"none"`` (deterministic IDM)."""
+    sigma_accel: float = 0.3
+    """Standard deviation of the per-step acceleration noise before multipliers [m/s^2]."""
+    sigma_yaw: float = 0.05
+    """Standard deviation of the per-step heading-rate noise (which moves the lateral
+    offset) before multipliers [rad/s]."""
+    lane_mult_inner: tuple[float, ...] = (0.3, 0.5, 0.4, 0.6, 0.2)
+    """``M_lane(0)`` diagonal over ``(r, theta, v, phi, l)`` (paper) [-]."""
+    lane_mult_outer: tuple[float, ...] = (1.2, 1.5, 1.3, 1.4, 1.8)
+    """``M_lane(1)`` diagonal over ``(r, theta, v, phi, l)`` (paper) [-]."""
+    exit_gain: float = 1.0
+    """Exit amplification ``xi``: the noise is multiplied by ``1 + xi exp(-dtheta^2 /
+    (2 sigma_exit^2))`` near each exit [-]."""
+    exit_sigma: float = 0.25
+    """Angular range ``sigma_exit`` of the exit amplification [rad]."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "v0_mean", "time_headway", "min_gap", "accel", "decel", "delta",
+                  "brake_max", "crit_gap_min", "crit_gap_max", "exit_gap_factor", "look_ahead",
+                  "exit_sigma")
+        _non_negative(self, "v0_spread", "sigma_accel", "sigma_yaw", "exit_gain",
+                      "exit_lane_change_prob")
+        _require(self.v0_spread < 1, "v0_spread", self.v0_spread, "< 1")
+        _require(self.exit_lane_change_prob <= 1, "exit_lane_change_prob",
+                 self.exit_lane_change_prob, "a probability in [0, 1]")
+        _require(self.crit_gap_min <= self.crit_gap_max, "crit_gap_max", self.crit_gap_max,
+                 f">= crit_gap_min = {self.crit_gap_min}")
+        _require(self.noise_model in NOISE_MODELS, "noise_model", self.noise_model,
+                 f"one of {NOISE_MODELS}")
+        for name in ("lane_mult_inner", "lane_mult_outer"):
+            value = getattr(self, name)
+            _require(len(value) == 5 and all(isinstance(x, (int, float)) and x >= 0
+                                             for x in value),
+                     name, value, "5 non-negative numbers over (r, theta, v, phi, l)")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Who is on the road at the start, and for how long (see ``scenarios.py``)."""
+
+    name: str = "case2"
+    """Preset name, for records only."""
+    n_cav: int = 4
+    """Number of CAVs (agents)."""
+    n_hdv: int = 4
+    """Number of HDVs."""
+    hdv_on_ring: int = 0
+    """How many of the HDVs start circulating on the ring instead of on an entry lane."""
+    time_limit: float = 60.0
+    """Episode length; the env truncates after it [s]."""
+    start_dist_min: float = 8.0
+    """Smallest start distance before the yield line of a vehicle on an entry lane [m]."""
+    start_dist_max: float = 30.0
+    """Largest start distance before the yield line [m]."""
+    start_speed_min: float = 3.0
+    """Smallest start speed [m/s]."""
+    start_speed_max: float = 6.0
+    """Largest start speed [m/s]."""
+    start_spacing: float = 10.0
+    """Smallest centre distance between two vehicles starting in the same lane [m]."""
+    u_turn_prob: float = 0.1
+    """Probability of a U-turn route; the other three turns share the rest equally [-]."""
+    flow: float = 0.0
+    """Demand scenario: arrivals per arm [veh/h]; 0 for the fixed-start presets."""
+    cav_share: float = 0.5
+    """Demand scenario: share of arrivals that are CAVs [-]."""
+    demand_duration: float = 120.0
+    """Demand scenario: period over which vehicles arrive [s]."""
+
+    def __post_init__(self) -> None:
+        for name in ("n_cav", "n_hdv", "hdv_on_ring"):
+            value = getattr(self, name)
+            _require(isinstance(value, int) and not isinstance(value, bool) and value >= 0,
+                     name, value, "an integer >= 0")
+        _require(self.hdv_on_ring <= self.n_hdv, "hdv_on_ring", self.hdv_on_ring,
+                 f"<= n_hdv = {self.n_hdv}")
+        _positive(self, "time_limit", "start_dist_min", "start_dist_max", "start_spacing",
+                  "demand_duration")
+        _non_negative(self, "start_speed_min", "start_speed_max", "u_turn_prob", "flow",
+                      "cav_share")
+        _require(self.start_dist_min <= self.start_dist_max, "start_dist_max",
+                 self.start_dist_max, f">= start_dist_min = {self.start_dist_min}")
+        _require(self.start_speed_min <= self.start_speed_max, "start_speed_max",
+                 self.start_speed_max, f">= start_speed_min = {self.start_speed_min}")
+        _require(self.u_turn_prob <= 1, "u_turn_prob", self.u_turn_prob, "a probability")
+        _require(self.cav_share <= 1, "cav_share", self.cav_share, "a share in [0, 1]")
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Layout of the per-agent observation (see ``observations.py``)."""
+
+    n_neighbors: int = 6
+    """Number K of nearest vehicles in each observation."""
+    radius: float = 50.0
+    """Only vehicles within this centre distance are observed [m]."""
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.n_neighbors, int) and self.n_neighbors >= 0, "n_neighbors",
+                 self.n_neighbors, "an integer >= 0")
+        _positive(self, "radius")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Interim per-agent reward: progress, speed tracking, terminal penalties and bonus."""
+
+    progress_weight: float = 1.0
+    """Reward per ``v_des * dt`` metres of route progress [-]."""
+    speed_weight: float = 0.2
+    """Weight of ``-((v - v_des) / v_des)^2`` [-]."""
+    collision_penalty: float = 10.0
+    """Subtracted on a collision [-]."""
+    offroad_penalty: float = 10.0
+    """Subtracted on leaving the drivable area [-]."""
+    exit_bonus: float = 5.0
+    """Added when the CAV leaves the map at the end of its route [-]."""
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "progress_weight", "speed_weight", "collision_penalty",
+                      "offroad_penalty", "exit_bonus")
+
+
+@dataclass(frozen=True)
+class Params:
+    """Everything that defines a world, grouped by concern."""
+
+    road: RoadConfig = field(default_factory=RoadConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    hdv: HdvConfig = field(default_factory=HdvConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+
+def _field_owner() -> dict[str, str]:
+    owners: dict[str, str] = {}
+    for group in fields(Params):
+        for f in fields(group.default_factory()):  # type: ignore[misc]
+            owners[f.name] = group.name
+    return owners
+
+
+_OWNER = _field_owner()
+
+
+def apply_overrides(params: Params, overrides: dict[str, Any]) -> Params:
+    """Return ``params`` with flat ``field=value`` overrides applied to the owning group.
+
+    Args:
+        params: the base parameters.
+        overrides: flat keyword overrides, e.g. ``{"time_limit": 30, "noise_model": "none"}``.
+
+    Raises:
+        ValueError: for an unknown key (naming it) or an invalid value (naming the field).
+    """
+    grouped: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        if key not in _OWNER:
+            raise ValueError(
+                f"unknown config key {key!r}; known keys: {', '.join(sorted(_OWNER))}"
+            )
+        grouped.setdefault(_OWNER[key], {})[key] = value
+    changes = {g: replace(getattr(params, g), **kv) for g, kv in grouped.items()}
+    return dataclasses.replace(params, **changes)

@@ -1,0 +1,483 @@
+"""The one pure dynamics function ``step(state, controls, params, rng) -> state``.
+
+CAVs follow the paper's kinematics in the Frenet frame of their lane (eq. dyna_roundabout,
+with the radial erratum fixed: ``de/dt = v sin(phi)``, ``ds/dt = v cos(phi) / (1 + kappa e)``,
+which on the ring is ``dtheta/dt = v cos(phi) / r``), integrated by explicit Euler with the
+state of the start of the step, as printed. HDVs follow :mod:`roundabout_env.hdv` plus noise.
+Lane changes go through ``LC(l, delta, Z)``. Then segment transitions, exits, collisions
+(exact rectangle overlap; both vehicles leave the world, flagged) and off-road checks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from roundabout_env.config import Params
+from roundabout_env.geometry import (
+    ENTRY_ARC,
+    ENTRY_LINE,
+    EXIT_ARC,
+    EXIT_LINE,
+    RING,
+    SEG_KAPPA,
+    SEG_LEN,
+    Geometry,
+    build_geometry,
+    point_drivable,
+    seg_of,
+    seg_pose,
+    wrap_pi,
+)
+from roundabout_env.hdv import (
+    driver_model,
+    lane_keeper,
+    noise_scales,
+    planned_lane_remaining,
+    stream_distances,
+)
+from roundabout_env.kernel_params import (
+    NOISE_NONE,
+    P_AMAX,
+    P_BRAKE_MAX,
+    P_DT,
+    P_LANE_W,
+    P_LC_FRONT,
+    P_LC_REAR,
+    P_LEN,
+    P_NOISE_MODE,
+    P_PHIDOT_MAX,
+    P_SIG_A,
+    P_SIG_YAW,
+    P_SPAWN_GAP,
+    P_VMAX,
+    P_WID,
+    kernel_params,
+)
+from roundabout_env.routes import MAX_PIECES, ring_exit_arc_length, route_pieces
+from roundabout_env.shapes import corners_overlap, point_rect_distance, rect_corners
+from roundabout_env.state import (
+    ACTIVE,
+    COLLIDED,
+    EXITED,
+    F_ACCEL,
+    F_E,
+    F_EXIT_TIME,
+    F_ODOMETER,
+    F_PHI,
+    F_PSI,
+    F_RING_EXIT_S,
+    F_S,
+    F_SPAWN_TIME,
+    F_V,
+    F_X,
+    F_Y,
+    F_YAW_RATE,
+    I_ARM_IN,
+    I_ARM_OUT,
+    I_COMMITTED,
+    I_IS_CAV,
+    I_LANE,
+    I_LC_RESULT,
+    I_PARTNER,
+    I_PLAN_LANE,
+    I_STAGE,
+    I_STATUS,
+    OFFROAD,
+    WAITING,
+    WorldState,
+)
+
+
+@dataclass(frozen=True)
+class Controls:
+    """Commands for every vehicle slot; only CAV entries are read.
+
+    Attributes:
+        accel: ``[V]`` acceleration [m/s^2], within ``[-a_max, a_max]``.
+        yaw_rate: ``[V]`` relative heading rate ``phi_dot`` [rad/s], within
+            ``[-phi_dot_max, phi_dot_max]``; ignored where ``lane_keep``.
+        lane_change: ``[V]`` int64 ``delta`` in ``{-1, 0, +1}`` (-1 inward, +1 outward).
+        lane_keep: ``[V]`` bool, the lane keeper sets the heading rate (discrete actions).
+    """
+
+    accel: np.ndarray
+    yaw_rate: np.ndarray
+    lane_change: np.ndarray
+    lane_keep: np.ndarray
+
+    @classmethod
+    def idle(cls, n_vehicles: int) -> Controls:
+        """Zero acceleration, lane keeping, no lane change, for ``n_vehicles`` slots."""
+        return cls(np.zeros(n_vehicles), np.zeros(n_vehicles),
+                   np.zeros(n_vehicles, dtype=np.int64), np.ones(n_vehicles, dtype=np.bool_))
+
+
+@njit(cache=True)
+def vehicle_seg(ins: np.ndarray, v: int) -> int:
+    """Segment id vehicle ``v`` is on."""
+    stage = ins[I_STAGE, v]
+    arm = ins[I_ARM_IN, v] if stage < RING else ins[I_ARM_OUT, v]
+    return seg_of(stage, arm, ins[I_LANE, v])
+
+
+@njit(cache=True)
+def update_pose(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, v: int) -> None:
+    """Recompute the world pose ``(x, y, psi)`` of vehicle ``v`` from its Frenet state."""
+    x, y, h = seg_pose(seg, vehicle_seg(ins, v), fs[F_S, v], fs[F_E, v])
+    fs[F_X, v] = x
+    fs[F_Y, v] = y
+    fs[F_PSI, v] = wrap_pi(h - fs[F_PHI, v])
+
+
+@njit(cache=True)
+def all_pieces(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+               diverge_theta: np.ndarray, ring_radius: np.ndarray, pieces: np.ndarray,
+               npieces: np.ndarray) -> None:
+    """Route pieces ``[V, MAX_PIECES, 4]`` of every active vehicle."""
+    for v in range(fs.shape[1]):
+        npieces[v] = 0
+        if ins[I_STATUS, v] == ACTIVE:
+            npieces[v] = route_pieces(seg, merge_theta, diverge_theta, ring_radius,
+                                      ins[I_STAGE, v], ins[I_ARM_IN, v], ins[I_ARM_OUT, v],
+                                      ins[I_LANE, v], fs[F_S, v], fs[F_RING_EXIT_S, v],
+                                      pieces[v])
+
+
+@njit(cache=True)
+def _paths(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+           diverge_theta: np.ndarray, conflicts: np.ndarray, ring_radius: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Route pieces and distances to every conflict point, for the driver model."""
+    n_v = fs.shape[1]
+    pieces = np.empty((n_v, MAX_PIECES, 4))
+    npieces = np.zeros(n_v, dtype=np.int64)
+    all_pieces(fs, ins, seg, merge_theta, diverge_theta, ring_radius, pieces, npieces)
+    n_c = conflicts.shape[0]
+    d_major = np.empty((n_c, n_v))
+    d_minor = np.empty((n_c, n_v))
+    stream_distances(fs, ins, conflicts, ring_radius, pieces, npieces, d_major, d_minor)
+    return pieces, npieces, d_major, d_minor
+
+
+@njit(cache=True)
+def lane_change_allowed(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
+                        kp: np.ndarray, v: int, delta: int) -> bool:
+    """``Z``: the target lane exists here and is free within the front and rear gaps.
+
+    A vehicle counts as occupying the target lane if it is assigned to it on the ring or if
+    its centre lies within 0.75 lane widths of the target centreline radius (so vehicles on
+    entry and exit arcs and vehicles mid-way through a lane change are seen too).
+    """
+    if ins[I_STAGE, v] != RING:
+        return False
+    target = ins[I_LANE, v] + delta
+    if target < 0 or target > 1:
+        return False
+    r_t = ring_radius[target]
+    theta = math.atan2(fs[F_Y, v], fs[F_X, v])
+    for j in range(fs.shape[1]):
+        if j == v or ins[I_STATUS, j] != ACTIVE:
+            continue
+        rj = math.sqrt(fs[F_X, j] ** 2 + fs[F_Y, j] ** 2)
+        assigned = ins[I_STAGE, j] == RING and ins[I_LANE, j] == target
+        if not assigned and abs(rj - r_t) >= 0.75 * kp[P_LANE_W]:
+            continue
+        ahead = wrap_pi(math.atan2(fs[F_Y, j], fs[F_X, j]) - theta) * r_t
+        if -kp[P_LC_REAR] < ahead < kp[P_LC_FRONT]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def apply_lane_change(fs: np.ndarray, ins: np.ndarray, diverge_theta: np.ndarray,
+                      ring_radius: np.ndarray, v: int, delta: int) -> None:
+    """Move vehicle ``v`` to the adjacent ring lane without moving it physically."""
+    old = ins[I_LANE, v]
+    new = old + delta
+    theta = fs[F_S, v] / ring_radius[old]
+    fs[F_S, v] = theta * ring_radius[new]
+    fs[F_E, v] += ring_radius[old] - ring_radius[new]
+    fs[F_RING_EXIT_S, v] = ring_exit_arc_length(theta, ring_radius[new],
+                                                diverge_theta[ins[I_ARM_OUT, v], new])
+    ins[I_LANE, v] = new
+
+
+@njit(cache=True)
+def _advance_segments(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray,
+                      merge_theta: np.ndarray, diverge_theta: np.ndarray,
+                      ring_radius: np.ndarray, v: int) -> None:
+    """Carry vehicle ``v`` over segment ends along its route; flag it exited at the end."""
+    for _ in range(5):
+        stage = ins[I_STAGE, v]
+        lane = ins[I_LANE, v]
+        if stage == RING:
+            if fs[F_S, v] < fs[F_RING_EXIT_S, v]:
+                return
+            fs[F_S, v] -= fs[F_RING_EXIT_S, v]
+            ins[I_STAGE, v] = EXIT_ARC
+            ins[I_COMMITTED, v] = 1
+            continue
+        length = seg[vehicle_seg(ins, v), SEG_LEN]
+        if fs[F_S, v] < length:
+            return
+        over = fs[F_S, v] - length
+        if stage == ENTRY_LINE:
+            ins[I_STAGE, v] = ENTRY_ARC
+            ins[I_COMMITTED, v] = 1
+            fs[F_S, v] = over
+        elif stage == ENTRY_ARC:
+            theta = merge_theta[ins[I_ARM_IN, v], lane]
+            ins[I_STAGE, v] = RING
+            ins[I_COMMITTED, v] = 0
+            fs[F_S, v] = ring_radius[lane] * theta + over
+            fs[F_RING_EXIT_S, v] = ring_exit_arc_length(theta, ring_radius[lane],
+                                                        diverge_theta[ins[I_ARM_OUT, v], lane])
+        elif stage == EXIT_ARC:
+            ins[I_STAGE, v] = EXIT_LINE
+            fs[F_S, v] = over
+        else:
+            fs[F_S, v] = length
+            ins[I_STATUS, v] = EXITED
+            return
+
+
+@njit(cache=True)
+def footprint_on_road(drivable: np.ndarray, fillets: np.ndarray, x: float, y: float,
+                      psi: float, length: float, width: float, corners: np.ndarray) -> bool:
+    """Whether the whole footprint lies on the drivable area (see ``geometry.py``)."""
+    rect_corners(x, y, psi, length, width, corners)
+    for q in range(4):
+        if not point_drivable(drivable, fillets, corners[q, 0], corners[q, 1]):
+            return False
+    if point_rect_distance(0.0, 0.0, x, y, psi, length, width) <= drivable[0]:
+        return False
+    for f in range(fillets.shape[0]):
+        if point_rect_distance(fillets[f, 0], fillets[f, 1], x, y, psi, length,
+                               width) <= fillets[f, 2]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def spawn_waiting(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, kp: np.ndarray,
+                  t: float) -> None:
+    """Put waiting vehicles whose time has come on their entry lane, if its start is free."""
+    for v in range(fs.shape[1]):
+        if ins[I_STATUS, v] != WAITING or fs[F_SPAWN_TIME, v] > t + 1e-9:
+            continue
+        sid = vehicle_seg(ins, v)
+        free = True
+        for j in range(fs.shape[1]):
+            if ins[I_STATUS, j] == ACTIVE and vehicle_seg(ins, j) == sid and \
+                    abs(fs[F_S, j] - fs[F_S, v]) < kp[P_SPAWN_GAP]:
+                free = False
+                break
+        if free:
+            ins[I_STATUS, v] = ACTIVE
+            fs[F_SPAWN_TIME, v] = t
+            update_pose(fs, ins, seg, v)
+
+
+@njit(cache=True)
+def step_kernel(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
+                merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+                drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+                kp: np.ndarray, accel_cmd: np.ndarray, yaw_cmd: np.ndarray,
+                lc_cmd: np.ndarray, lane_keep: np.ndarray, noise: np.ndarray) -> None:
+    """Advance the world in place by one step ``dt`` from time ``t`` (see module doc).
+
+    Args:
+        fs: ``[N_FLOAT, V]`` float state, modified in place.
+        ins: ``[N_INT, V]`` int state, modified in place.
+        t: time at the start of the step [s].
+        seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius: the
+            :class:`Geometry` arrays.
+        kp: kernel parameters.
+        accel_cmd: ``[V]`` CAV acceleration [m/s^2].
+        yaw_cmd: ``[V]`` CAV relative heading rate [rad/s].
+        lc_cmd: ``[V]`` CAV lane-change request in ``{-1, 0, 1}``.
+        lane_keep: ``[V]`` CAVs whose heading rate the lane keeper sets.
+        noise: ``[2, V]`` standard normal draws for HDV acceleration and heading-rate noise.
+    """
+    n_v = fs.shape[1]
+    dt = kp[P_DT]
+    length = kp[P_LEN]
+    width = kp[P_WID]
+    spawn_waiting(fs, ins, seg, kp, t)
+    pieces, npieces, d_major, d_minor = _paths(fs, ins, seg, merge_theta, diverge_theta,
+                                               conflicts, ring_radius)
+
+    # Decisions, all from the state at the start of the step.
+    accel = np.zeros(n_v)
+    request = np.zeros(n_v, dtype=np.int64)
+    commit = np.zeros(n_v, dtype=np.int64)
+    for v in range(n_v):
+        ins[I_LC_RESULT, v] = 0
+        if ins[I_STATUS, v] != ACTIVE:
+            continue
+        if ins[I_IS_CAV, v] == 1:
+            accel[v] = accel_cmd[v]
+            request[v] = lc_cmd[v]
+        else:
+            a, req, com = driver_model(fs, ins, seg, diverge_theta, conflicts, ring_radius, kp,
+                                       pieces, npieces, d_major, d_minor, v)
+            accel[v] = a
+            request[v] = req
+            commit[v] = com
+    for v in range(n_v):
+        if commit[v] == 1:
+            ins[I_COMMITTED, v] = 1
+
+    # LC(l, delta, Z), in slot order so two vehicles never take the same gap.
+    for v in range(n_v):
+        if ins[I_STATUS, v] != ACTIVE:
+            continue
+        if ins[I_IS_CAV, v] == 0 and ins[I_STAGE, v] == RING and \
+                ins[I_PLAN_LANE, v] != ins[I_LANE, v] and \
+                planned_lane_remaining(fs, ins, ring_radius, diverge_theta, v) < 0.0:
+            ins[I_PLAN_LANE, v] = ins[I_LANE, v]  # too late: leave from the current lane
+        if request[v] == 0:
+            continue
+        if lane_change_allowed(fs, ins, ring_radius, kp, v, request[v]):
+            apply_lane_change(fs, ins, diverge_theta, ring_radius, v, request[v])
+            ins[I_LC_RESULT, v] = 1
+        else:
+            ins[I_LC_RESULT, v] = -1
+
+    # Kinematics.
+    noisy = kp[P_NOISE_MODE] != NOISE_NONE
+    for v in range(n_v):
+        if ins[I_STATUS, v] != ACTIVE:
+            continue
+        speed = fs[F_V, v]
+        e = fs[F_E, v]
+        phi = fs[F_PHI, v]
+        a = accel[v]
+        if ins[I_IS_CAV, v] == 1:
+            yaw = lane_keeper(e, phi, speed, kp) if lane_keep[v] else yaw_cmd[v]
+        else:
+            yaw = lane_keeper(e, phi, speed, kp)
+            if noisy:
+                ma, my = noise_scales(ins[I_LANE, v], fs[F_X, v], fs[F_Y, v], kp)
+                a += noise[0, v] * kp[P_SIG_A] * ma
+                yaw += noise[1, v] * kp[P_SIG_YAW] * my
+            a = max(-kp[P_BRAKE_MAX], min(kp[P_AMAX], a))
+            yaw = max(-kp[P_PHIDOT_MAX], min(kp[P_PHIDOT_MAX], yaw))
+        kappa = seg[vehicle_seg(ins, v), SEG_KAPPA]
+        ds = speed * math.cos(phi) / (1.0 + kappa * e) * dt
+        fs[F_S, v] += ds
+        fs[F_E, v] = e + speed * math.sin(phi) * dt
+        fs[F_V, v] = max(0.0, min(kp[P_VMAX], speed + a * dt))
+        fs[F_PHI, v] = wrap_pi(phi + yaw * dt)
+        fs[F_ACCEL, v] = a
+        fs[F_YAW_RATE, v] = yaw
+        fs[F_ODOMETER, v] += ds
+        _advance_segments(fs, ins, seg, merge_theta, diverge_theta, ring_radius, v)
+        if ins[I_STATUS, v] == ACTIVE:
+            update_pose(fs, ins, seg, v)
+
+    t_end = t + dt
+    corners_a = np.empty((4, 2))
+    corners_b = np.empty((4, 2))
+    reach2 = length * length + width * width
+    hit = np.zeros(n_v, dtype=np.bool_)
+    for v in range(n_v):
+        if ins[I_STATUS, v] != ACTIVE:
+            continue
+        rect_corners(fs[F_X, v], fs[F_Y, v], fs[F_PSI, v], length, width, corners_a)
+        for j in range(v + 1, n_v):
+            if ins[I_STATUS, j] != ACTIVE:
+                continue
+            dx = fs[F_X, j] - fs[F_X, v]
+            dy = fs[F_Y, j] - fs[F_Y, v]
+            if dx * dx + dy * dy > reach2:
+                continue
+            rect_corners(fs[F_X, j], fs[F_Y, j], fs[F_PSI, j], length, width, corners_b)
+            if corners_overlap(corners_a, corners_b):
+                hit[v] = True
+                hit[j] = True
+                ins[I_PARTNER, v] = j
+                ins[I_PARTNER, j] = v
+    for v in range(n_v):
+        if ins[I_STATUS, v] != ACTIVE:
+            if ins[I_STATUS, v] == EXITED and math.isnan(fs[F_EXIT_TIME, v]):
+                fs[F_EXIT_TIME, v] = t_end
+            continue
+        if hit[v]:
+            ins[I_STATUS, v] = COLLIDED
+        elif not footprint_on_road(drivable, fillets, fs[F_X, v], fs[F_Y, v], fs[F_PSI, v],
+                                   length, width, corners_a):
+            ins[I_STATUS, v] = OFFROAD
+        if ins[I_STATUS, v] != ACTIVE:
+            fs[F_EXIT_TIME, v] = t_end
+
+
+def _geometry_arrays(geo: Geometry) -> tuple[np.ndarray, ...]:
+    return (geo.seg, geo.merge_theta, geo.diverge_theta, geo.conflicts, geo.drivable,
+            geo.fillets, geo.ring_radius)
+
+
+def step(state: WorldState, controls: Controls, params: Params,
+         rng: np.random.Generator) -> WorldState:
+    """Advance the world by one step ``dt``; the input state is not modified.
+
+    Args:
+        state: world at time ``t``.
+        controls: commands for the CAV slots (HDV entries are ignored).
+        params: world parameters.
+        rng: source of the HDV noise (two standard normals per slot and step, drawn only
+            when the noise model is not ``"none"``).
+
+    Returns:
+        The world at ``t + dt``.
+    """
+    kp = kernel_params(params)
+    out = state.copy()
+    n = state.n
+    if kp[P_NOISE_MODE] != NOISE_NONE:
+        noise = rng.standard_normal((2, n))
+    else:
+        noise = np.zeros((2, n))
+    step_kernel(out.f, out.i, state.t, *_geometry_arrays(build_geometry(params.road)), kp,
+                controls.accel, controls.yaw_rate, controls.lane_change, controls.lane_keep,
+                noise)
+    out.steps = state.steps + 1
+    out.t = out.steps * params.dynamics.dt
+    return out
+
+
+def driver_decisions(state: WorldState, params: Params) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free human-driver decisions for every active slot, CAVs included.
+
+    This is the HDV model of :func:`step` evaluated on ``state``; the IDM policies use it.
+
+    Returns:
+        ``(acceleration [V] in m/s^2, lane-change request [V] in {-1, 0, 1})``; zeros for
+        inactive slots.
+    """
+    geo = build_geometry(params.road)
+    kp = kernel_params(params)
+    return _driver_decisions(state.f, state.i, *_geometry_arrays(geo), kp)
+
+
+@njit(cache=True)
+def _driver_decisions(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray,
+                      merge_theta: np.ndarray, diverge_theta: np.ndarray,
+                      conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+                      ring_radius: np.ndarray, kp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n_v = fs.shape[1]
+    pieces, npieces, d_major, d_minor = _paths(fs, ins, seg, merge_theta, diverge_theta,
+                                               conflicts, ring_radius)
+    accel = np.zeros(n_v)
+    request = np.zeros(n_v, dtype=np.int64)
+    for v in range(n_v):
+        if ins[I_STATUS, v] == ACTIVE:
+            a, req, _ = driver_model(fs, ins, seg, diverge_theta, conflicts, ring_radius, kp,
+                                     pieces, npieces, d_major, d_minor, v)
+            accel[v] = max(-kp[P_BRAKE_MAX], min(kp[P_AMAX], a))
+            request[v] = req
+    return accel, request

@@ -1,0 +1,291 @@
+"""Human driver model: IDM car following, gap acceptance, lane keeping, lane plan, noise.
+
+This is the only implementation of the HDV model; the simulator, the IDM baseline and the
+planners' predictions all call it.
+
+* Longitudinal: IDM (Treiber et al. 2000) on the nearest of (a) the vehicle ahead along the
+  route, (b) vehicles of the other stream at a conflict point ahead, projected onto this
+  vehicle's path at the same distance to the point ("virtual vehicles": whoever is nearer
+  the point goes first), and (c) a stop line at the yield point while the gap is refused.
+* Gap acceptance: before its yield point (the end of the entry lane, or the diverge point of
+  an exit that crosses the outer lane) a driver checks each vehicle of the priority stream
+  that will reach the conflict point: the gap is refused if that vehicle is in the conflict
+  zone, or will reach the point less than the driver's critical gap after the driver reaches
+  the yield line (unless it will also have cleared the point by then). The driver commits
+  once it accepts and could no longer stop comfortably, or on passing the yield point;
+  committed vehicles are projected onto the priority stream, so circulating drivers react
+  to them (CAVs included).
+* Lateral: a lane keeper steers the relative heading ``phi`` so that the lateral offset
+  decays with time constant ``lk_lateral_time``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from roundabout_env.geometry import (
+    CF_CLEAR,
+    CF_IS_EXIT,
+    CF_KIND,
+    CF_MAJOR_S,
+    CF_MAJOR_SEG,
+    CF_MINOR_S,
+    CF_MINOR_SEG,
+    ENTRY_LINE,
+    RING,
+    SEG_LEN,
+    TWO_PI,
+    seg_of,
+)
+from roundabout_env.kernel_params import (
+    P_EXIT_GAIN,
+    P_EXIT_GAP_FACTOR,
+    P_EXIT_SIGMA,
+    P_IDM_A,
+    P_IDM_B,
+    P_IDM_DELTA,
+    P_IDM_S0,
+    P_IDM_T,
+    P_LEN,
+    P_LK_FULLV,
+    P_LK_MAXH,
+    P_LK_TLAT,
+    P_LK_THEAD,
+    P_LOOK_AHEAD,
+    P_MULT_PHI_IN,
+    P_MULT_PHI_OUT,
+    P_MULT_V_IN,
+    P_MULT_V_OUT,
+    P_PHIDOT_MAX,
+)
+from roundabout_env.routes import path_distance, ring_exit_arc_length
+from roundabout_env.state import (
+    ACTIVE,
+    F_CRIT_GAP,
+    F_RING_EXIT_S,
+    F_S,
+    F_V,
+    F_V0,
+    I_ARM_IN,
+    I_ARM_OUT,
+    I_COMMITTED,
+    I_LANE,
+    I_PLAN_LANE,
+    I_STAGE,
+    I_STATUS,
+)
+
+FAR = 1.0e6  # gap used when nothing is ahead [m]
+LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane change starts [m]
+LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
+
+
+@njit(cache=True)
+def idm_accel(v: float, v0: float, gap: float, v_lead: float, kp: np.ndarray) -> float:
+    """IDM acceleration, not yet clipped to the braking limit [m/s^2].
+
+    Args:
+        v: own speed [m/s].
+        v0: desired speed [m/s].
+        gap: bumper-to-bumper gap to the leader (``FAR`` for none) [m].
+        v_lead: leader speed [m/s].
+        kp: kernel parameters.
+    """
+    a = kp[P_IDM_A]
+    free = 1.0 - (v / v0) ** kp[P_IDM_DELTA]
+    if gap >= FAR:
+        return a * free
+    s_star = kp[P_IDM_S0] + max(0.0, v * kp[P_IDM_T] + v * (v - v_lead) /
+                                (2.0 * math.sqrt(a * kp[P_IDM_B])))
+    g = max(gap, 0.1)
+    return a * (free - (s_star / g) ** 2)
+
+
+@njit(cache=True)
+def lane_keeper(e: float, phi: float, v: float, kp: np.ndarray) -> float:
+    """Relative heading rate that steers the lateral offset ``e`` towards 0 [rad/s].
+
+    The desired heading makes ``de/dt = v sin(phi) = -e / lk_lateral_time``, capped at
+    ``lk_max_heading``; the rate closes the heading error with time constant
+    ``lk_heading_time`` and is scaled down linearly below ``lk_full_speed`` (a car that
+    hardly rolls hardly turns).
+    """
+    target = -e / (kp[P_LK_TLAT] * max(v, 0.5))
+    target = max(-1.0, min(1.0, target))
+    phi_des = math.asin(target)
+    phi_des = max(-kp[P_LK_MAXH], min(kp[P_LK_MAXH], phi_des))
+    rate = (phi_des - phi) / kp[P_LK_THEAD]
+    lim = kp[P_PHIDOT_MAX] * min(1.0, v / kp[P_LK_FULLV])
+    return max(-lim, min(lim, rate))
+
+
+@njit(cache=True)
+def noise_scales(lane: int, x: float, y: float, kp: np.ndarray) -> tuple[float, float]:
+    """Lane-specific, exit-amplified noise scales ``(accel [m/s^2], yaw rate [rad/s])``.
+
+    Returns the multipliers only; callers multiply by ``sigma_accel`` / ``sigma_yaw`` and a
+    standard normal draw. ``M_exit = 1 + xi sum_k exp(-dtheta_k^2 / (2 sigma_exit^2))`` over
+    the four arm angles.
+    """
+    theta = math.atan2(y, x)
+    amp = 1.0
+    for k in range(4):
+        d = (theta - k * 0.5 * math.pi + math.pi) % TWO_PI - math.pi
+        amp += kp[P_EXIT_GAIN] * math.exp(-d * d / (2.0 * kp[P_EXIT_SIGMA] ** 2))
+    if lane == 0:
+        return kp[P_MULT_V_IN] * amp, kp[P_MULT_PHI_IN] * amp
+    return kp[P_MULT_V_OUT] * amp, kp[P_MULT_PHI_OUT] * amp
+
+
+@njit(cache=True)
+def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
+                     ring_radius: np.ndarray, pieces: np.ndarray, npieces: np.ndarray,
+                     d_major: np.ndarray, d_minor: np.ndarray) -> None:
+    """Fill ``d_major, d_minor [C, V]``: each vehicle's distance to each conflict point.
+
+    A vehicle is in the minor stream of a conflict if its path runs through the point on
+    the arc; otherwise in the major stream if its path runs through it on the ring lane;
+    ``nan`` where neither. Negative values mean "passed by that much" (own segment only).
+    """
+    n_c = conflicts.shape[0]
+    for v in range(fs.shape[1]):
+        for c in range(n_c):
+            d_major[c, v] = math.nan
+            d_minor[c, v] = math.nan
+        if ins[I_STATUS, v] != ACTIVE:
+            continue
+        for c in range(n_c):
+            dm = path_distance(pieces[v], npieces[v], int(conflicts[c, CF_MINOR_SEG]),
+                               conflicts[c, CF_MINOR_S], ring_radius)
+            if not math.isnan(dm):
+                d_minor[c, v] = dm
+                continue
+            d_major[c, v] = path_distance(pieces[v], npieces[v], int(conflicts[c, CF_MAJOR_SEG]),
+                                          conflicts[c, CF_MAJOR_S], ring_radius)
+
+
+@njit(cache=True)
+def _yield_distance(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, v: int) -> float:
+    """Centre distance to the vehicle's next yield point, ``nan`` if it has none [m]."""
+    if ins[I_COMMITTED, v] == 1:
+        return math.nan
+    stage = ins[I_STAGE, v]
+    if stage == ENTRY_LINE:
+        return seg[seg_of(ENTRY_LINE, ins[I_ARM_IN, v], ins[I_LANE, v]), SEG_LEN] - fs[F_S, v]
+    if stage == RING and ins[I_LANE, v] == 0:
+        return fs[F_RING_EXIT_S, v] - fs[F_S, v]
+    return math.nan
+
+
+@njit(cache=True)
+def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
+                 d_major: np.ndarray, d_minor: np.ndarray, v: int, d_yield: float) -> bool:
+    """Gap acceptance of vehicle ``v`` for every conflict behind its next yield point."""
+    exiting = ins[I_STAGE, v] == RING
+    length = kp[P_LEN]
+    speed = fs[F_V, v]
+    t_line = max(d_yield - 0.5 * length, 0.0) / max(speed, 1.0)
+    tc = fs[F_CRIT_GAP, v] * (kp[P_EXIT_GAP_FACTOR] if exiting else 1.0)
+    for c in range(conflicts.shape[0]):
+        if math.isnan(d_minor[c, v]) or (conflicts[c, CF_IS_EXIT] == 1.0) != exiting:
+            continue
+        if conflicts[c, CF_KIND] == 0.0:
+            zone_back = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5
+        else:
+            zone_back = length + kp[P_IDM_S0]
+        for j in range(fs.shape[1]):
+            dj = d_major[c, j]
+            if j == v or math.isnan(dj) or dj < -zone_back:
+                continue
+            if dj <= length:
+                return False
+            vj = max(fs[F_V, j], 0.1)
+            t_arrive = dj / vj
+            t_cleared = (dj + zone_back) / vj
+            if t_arrive < t_line + tc and t_cleared > t_line:
+                return False
+    return True
+
+
+@njit(cache=True)
+def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta: np.ndarray,
+                 conflicts: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
+                 pieces: np.ndarray, npieces: np.ndarray, d_major: np.ndarray,
+                 d_minor: np.ndarray, v: int) -> tuple[float, int, int]:
+    """Noise-free human driver decision for vehicle ``v``.
+
+    Returns:
+        ``(acceleration [m/s^2] clipped to [-brake_max, idm_accel], lane change request in
+        {-1, 0, 1}, commit now in {0, 1})``.
+    """
+    length = kp[P_LEN]
+    look = kp[P_LOOK_AHEAD]
+    gap = FAR
+    v_lead = 0.0
+    n_v = fs.shape[1]
+    # (a) Vehicles ahead along the route.
+    for j in range(n_v):
+        if j == v or ins[I_STATUS, j] != ACTIVE:
+            continue
+        sj = seg_of(ins[I_STAGE, j], ins[I_ARM_IN, j] if ins[I_STAGE, j] < RING
+                    else ins[I_ARM_OUT, j], ins[I_LANE, j])
+        d = path_distance(pieces[v], npieces[v], sj, fs[F_S, j], ring_radius)
+        if d >= 0.0 and d <= look and d - length < gap:
+            gap = d - length
+            v_lead = fs[F_V, j]
+    # (b) The other stream at each conflict point ahead, projected onto this path.
+    for c in range(conflicts.shape[0]):
+        minor = not math.isnan(d_minor[c, v])
+        mine = d_minor[c, v] if minor else d_major[c, v]
+        if math.isnan(mine) or mine < 0.0 or mine > look:
+            continue
+        clear = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5 if conflicts[c, CF_KIND] == 0.0 \
+            else 0.0
+        for j in range(n_v):
+            if j == v:
+                continue
+            dj = d_major[c, j] if minor else d_minor[c, j]
+            if math.isnan(dj) or dj < -clear or dj > mine or (dj == mine and j > v):
+                continue
+            if not minor and ins[I_COMMITTED, j] == 0:
+                continue  # a minor vehicle that has not committed yields by itself
+            g = mine - dj - length
+            if g < gap:
+                gap = g
+                v_lead = fs[F_V, j]
+    # (c) Stop line while the gap is refused.
+    commit = 0
+    d_yield = _yield_distance(fs, ins, seg, v)
+    if not math.isnan(d_yield) and d_yield <= look:
+        speed = fs[F_V, v]
+        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v, d_yield):
+            if d_yield - 0.5 * length <= speed * speed / (2.0 * kp[P_IDM_B]) + 1.0:
+                commit = 1
+        elif d_yield - 0.5 * length < gap:
+            gap = d_yield - 0.5 * length
+            v_lead = 0.0
+    accel = idm_accel(fs[F_V, v], fs[F_V0, v], gap, v_lead, kp)
+    # Lane plan: move to the planned exit lane while the exit is near enough.
+    request = 0
+    lane = ins[I_LANE, v]
+    plan = ins[I_PLAN_LANE, v]
+    if ins[I_STAGE, v] == RING and plan != lane:
+        rem = planned_lane_remaining(fs, ins, ring_radius, diverge_theta, v)
+        if LC_WINDOW_MIN <= rem <= LC_WINDOW_MAX:
+            request = 1 if plan > lane else -1
+    return accel, request, commit
+
+
+@njit(cache=True)
+def planned_lane_remaining(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
+                           diverge_theta: np.ndarray, v: int) -> float:
+    """Arc length left on the planned exit lane before its diverge point, for a vehicle on
+    the ring [m]."""
+    lane = ins[I_LANE, v]
+    plan = ins[I_PLAN_LANE, v]
+    theta = fs[F_S, v] / ring_radius[lane]
+    return ring_exit_arc_length(theta, ring_radius[plan],
+                                diverge_theta[ins[I_ARM_OUT, v], plan]) - theta * ring_radius[plan]

@@ -1,0 +1,136 @@
+"""A vehicle's path ahead as a short list of segment pieces, and distances along it.
+
+A route is (entry arm, exit arm, lane plan). Ahead of a vehicle its path is at most five
+pieces: the rest of its current segment and the segments its route takes next. Each piece
+is a row ``(segment id, s_from, s_to, distance from the vehicle to s_from)``; ring pieces use
+the vehicle's unwrapped arc length, and points on a ring lane are matched modulo its
+circumference.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from roundabout_env.geometry import (
+    ENTRY_ARC,
+    ENTRY_LINE,
+    EXIT_ARC,
+    EXIT_LINE,
+    RING,
+    SEG_LEN,
+    TWO_PI,
+    seg_of,
+)
+
+MAX_PIECES = 5
+PC_SEG = 0
+PC_S0 = 1
+PC_S1 = 2
+PC_CUM = 3
+
+
+@njit(cache=True)
+def ring_exit_arc_length(theta: float, radius: float, diverge_theta: float) -> float:
+    """Unwrapped ring arc length where a vehicle at angle ``theta`` next meets its diverge.
+
+    Args:
+        theta: current (unwrapped) ring angle [rad].
+        radius: ring lane radius [m].
+        diverge_theta: angle of the exit arc's start, in ``[0, 2 pi)`` [rad].
+
+    Returns:
+        ``radius * (theta + ((diverge_theta - theta) mod 2 pi))`` [m].
+    """
+    return radius * (theta + (diverge_theta - theta) % TWO_PI)
+
+
+@njit(cache=True)
+def route_pieces(seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
+                 ring_radius: np.ndarray, stage: int, arm_in: int, arm_out: int, lane: int,
+                 s: float, ring_exit_s: float, out: np.ndarray) -> int:
+    """Fill ``out[:n]`` with the pieces of the path ahead; returns ``n``.
+
+    Before the ring, the ring piece is in the entry lane's ring lane (the lane plan's lane
+    change, if any, happens later). ``out`` is ``[MAX_PIECES, 4]``.
+    """
+    n = 0
+    cum = 0.0
+    if stage == ENTRY_LINE:
+        sid = seg_of(ENTRY_LINE, arm_in, lane)
+        out[n, PC_SEG] = sid
+        out[n, PC_S0] = s
+        out[n, PC_S1] = seg[sid, SEG_LEN]
+        out[n, PC_CUM] = cum
+        cum += seg[sid, SEG_LEN] - s
+        n += 1
+    if stage <= ENTRY_ARC:
+        sid = seg_of(ENTRY_ARC, arm_in, lane)
+        s0 = s if stage == ENTRY_ARC else 0.0
+        out[n, PC_SEG] = sid
+        out[n, PC_S0] = s0
+        out[n, PC_S1] = seg[sid, SEG_LEN]
+        out[n, PC_CUM] = cum
+        cum += seg[sid, SEG_LEN] - s0
+        n += 1
+        theta_m = merge_theta[arm_in, lane]
+        s_ring = ring_radius[lane] * theta_m
+        ring_exit_s = ring_exit_arc_length(theta_m, ring_radius[lane],
+                                           diverge_theta[arm_out, lane])
+    else:
+        s_ring = s
+    if stage <= RING:
+        out[n, PC_SEG] = lane
+        out[n, PC_S0] = s_ring
+        out[n, PC_S1] = ring_exit_s
+        out[n, PC_CUM] = cum
+        cum += ring_exit_s - s_ring
+        n += 1
+    if stage <= EXIT_ARC:
+        sid = seg_of(EXIT_ARC, arm_out, lane)
+        s0 = s if stage == EXIT_ARC else 0.0
+        out[n, PC_SEG] = sid
+        out[n, PC_S0] = s0
+        out[n, PC_S1] = seg[sid, SEG_LEN]
+        out[n, PC_CUM] = cum
+        cum += seg[sid, SEG_LEN] - s0
+        n += 1
+    sid = seg_of(EXIT_LINE, arm_out, lane)
+    s0 = s if stage == EXIT_LINE else 0.0
+    out[n, PC_SEG] = sid
+    out[n, PC_S0] = s0
+    out[n, PC_S1] = seg[sid, SEG_LEN]
+    out[n, PC_CUM] = cum
+    n += 1
+    return n
+
+
+@njit(cache=True)
+def path_distance(pieces: np.ndarray, n: int, sid: int, s: float,
+                  ring_radius: np.ndarray) -> float:
+    """Distance along the path ahead to the point ``(sid, s)``; ``nan`` if not on it [m].
+
+    A point behind the vehicle on its own segment is reported as a negative distance (down
+    to one circumference on the ring, the whole segment elsewhere), so callers can tell
+    "just passed" from "not on my path".
+    """
+    for p in range(n):
+        if int(pieces[p, PC_SEG]) != sid:
+            continue
+        s0 = pieces[p, PC_S0]
+        span = pieces[p, PC_S1] - s0
+        if sid < 2:
+            circ = TWO_PI * ring_radius[sid]
+            ahead = (s - s0) % circ
+            if ahead <= span:
+                return pieces[p, PC_CUM] + ahead
+            if p == 0:
+                return ahead - circ
+        else:
+            if s0 <= s <= pieces[p, PC_S1]:
+                return pieces[p, PC_CUM] + s - s0
+            if p == 0 and s < s0:
+                return s - s0
+    return math.nan

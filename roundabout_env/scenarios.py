@@ -1,0 +1,229 @@
+"""Named scenario presets and the initial world they draw from a seed.
+
+Presets (override any :class:`~roundabout_env.config.ScenarioConfig` field by keyword):
+
+* ``case1``: 4 CAVs, one from each arm at once (paper Case 1, ROP 100%).
+* ``case2``: 4 CAVs, one per arm, and 4 HDVs, two of them already circulating (Case 2,
+  ROP 50%).
+* ``penetration``: any ``n_cav`` / ``n_hdv`` (default 2 / 4), vehicles spread over the arms.
+* ``hdv_only``: 8 HDVs and no CAV (runs through the core; the PettingZoo env refuses it).
+* ``single``: 1 CAV and 4 HDVs, for the single-agent Gymnasium env.
+* ``demand``: Poisson arrivals of HDVs per arm at ``flow`` veh/h, plus a fixed number of CAVs
+  (``round(cav_share * 4 * flow * demand_duration / 3600)``) at uniformly random times and
+  arms: a Poisson process conditioned on its count, so the agent set is known up front.
+
+Routes: the turn (1 right, 2 straight, 3 left, 4 U-turn; the exit arm is ``entry + turn``
+counter-clockwise) is drawn with ``u_turn_prob`` for the U-turn and equal shares for the
+rest. Turns 1 and 2 use the right entry lane and the outer ring lane, turns 3 and 4 the left
+entry lane and the inner ring lane; a share ``exit_lane_change_prob`` of inner-lane HDVs plan
+to move to the outer lane before leaving. Every random choice comes from the generator.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from roundabout_env.config import Params, ScenarioConfig, apply_overrides
+from roundabout_env.dynamics import update_pose
+from roundabout_env.geometry import (
+    ENTRY_LINE,
+    N_ARMS,
+    RING,
+    SEG_LEN,
+    TWO_PI,
+    Geometry,
+    build_geometry,
+    seg_id,
+)
+from roundabout_env.routes import ring_exit_arc_length
+from roundabout_env.state import (
+    ACTIVE,
+    F_CRIT_GAP,
+    F_RING_EXIT_S,
+    F_S,
+    F_SPAWN_TIME,
+    F_V,
+    F_V0,
+    I_AGENT,
+    I_ARM_IN,
+    I_ARM_OUT,
+    I_IS_CAV,
+    I_LANE,
+    I_PLAN_LANE,
+    I_STAGE,
+    I_STATUS,
+    WAITING,
+    WorldState,
+)
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "case1": {"n_cav": 4, "n_hdv": 0},
+    "case2": {"n_cav": 4, "n_hdv": 4, "hdv_on_ring": 2},
+    "penetration": {"n_cav": 2, "n_hdv": 4, "hdv_on_ring": 1},
+    "hdv_only": {"n_cav": 0, "n_hdv": 8, "hdv_on_ring": 2},
+    "single": {"n_cav": 1, "n_hdv": 4, "hdv_on_ring": 2},
+    "demand": {"flow": 300.0, "cav_share": 0.25, "demand_duration": 120.0,
+               "time_limit": 180.0, "start_speed_min": 4.0},
+}
+
+
+def make_params(scenario: str = "case2", **overrides: Any) -> Params:
+    """Parameters of a named preset with flat keyword overrides.
+
+    Raises:
+        ValueError: unknown scenario name, unknown override key or invalid value.
+    """
+    if scenario not in PRESETS:
+        raise ValueError(f"unknown scenario {scenario!r}; expected one of {sorted(PRESETS)}")
+    base = Params(scenario=ScenarioConfig(name=scenario, **PRESETS[scenario]))
+    return apply_overrides(base, overrides)
+
+
+def n_agents(params: Params) -> int:
+    """Number of CAVs (agents) the scenario creates, known before any seed is drawn."""
+    sc = params.scenario
+    if sc.flow > 0:
+        return round(sc.cav_share * N_ARMS * sc.flow * sc.demand_duration / 3600.0)
+    return sc.n_cav
+
+
+def _draw_route(rng: np.random.Generator, sc: ScenarioConfig) -> int:
+    p_other = (1.0 - sc.u_turn_prob) / 3.0
+    return int(rng.choice(4, p=[p_other, p_other, p_other, sc.u_turn_prob])) + 1
+
+
+def _set_route(st: WorldState, v: int, arm: int, turn: int, is_cav: bool,
+               rng: np.random.Generator, params: Params) -> None:
+    lane = 1 if turn <= 2 else 0
+    plan = lane
+    if not is_cav and lane == 0 and rng.random() < params.hdv.exit_lane_change_prob:
+        plan = 1
+    st.i[I_ARM_IN, v] = arm
+    st.i[I_ARM_OUT, v] = (arm + turn) % N_ARMS
+    st.i[I_LANE, v] = lane
+    st.i[I_PLAN_LANE, v] = plan
+    st.i[I_IS_CAV, v] = int(is_cav)
+    h = params.hdv
+    st.f[F_V0, v] = params.dynamics.v_des if is_cav else h.v0_mean * (
+        1.0 + rng.uniform(-h.v0_spread, h.v0_spread))
+    st.f[F_CRIT_GAP, v] = rng.uniform(h.crit_gap_min, h.crit_gap_max)
+
+
+def _place_on_entry(st: WorldState, v: int, geo: Geometry, dist: float) -> None:
+    sid = seg_id(ENTRY_LINE, int(st.i[I_ARM_IN, v]), int(st.i[I_LANE, v]))
+    st.i[I_STAGE, v] = ENTRY_LINE
+    st.f[F_S, v] = geo.seg[sid, SEG_LEN] - dist
+
+
+def _place_on_ring(st: WorldState, v: int, geo: Geometry, rng: np.random.Generator,
+                   taken: list[tuple[int, float]], spacing: float) -> None:
+    """Put a circulating vehicle at a free spot of its lane, at least ``spacing`` from the
+    others there; its entry arm becomes the last one upstream of it, and its exit arm is
+    kept if at least 45 degrees ahead, else moved one arm on."""
+    lane = int(st.i[I_LANE, v])
+    radius = geo.ring_radius[lane]
+    for _ in range(1000):
+        theta = rng.uniform(0.0, TWO_PI)
+        if all(other != lane or abs((theta - th + math.pi) % TWO_PI - math.pi) * radius
+               >= spacing for other, th in taken):
+            break
+    else:
+        raise ValueError(f"no free spot on ring lane {lane} for vehicle {v}: reduce "
+                         "hdv_on_ring or start_spacing")
+    taken.append((lane, theta))
+    upstream = (theta - geo.merge_theta[:, lane]) % TWO_PI
+    st.i[I_ARM_IN, v] = int(np.argmin(upstream))
+    arm_out = int(st.i[I_ARM_OUT, v])
+    if (geo.diverge_theta[arm_out, lane] - theta) % TWO_PI < math.pi / 4:
+        st.i[I_ARM_OUT, v] = (arm_out + 1) % N_ARMS
+    st.i[I_STAGE, v] = RING
+    st.f[F_S, v] = radius * theta
+    st.f[F_RING_EXIT_S, v] = ring_exit_arc_length(
+        theta, radius, geo.diverge_theta[st.i[I_ARM_OUT, v], lane])
+
+
+def initial_state(params: Params, rng: np.random.Generator) -> WorldState:
+    """Draw the initial world of a scenario.
+
+    Args:
+        params: world parameters; ``params.scenario`` says who is on the road.
+        rng: the episode's generator.
+
+    Returns:
+        The state at ``t = 0``; CAV slots carry agent indices ``0 ... n_agents - 1``.
+    """
+    sc = params.scenario
+    geo = build_geometry(params.road)
+    if sc.flow > 0:
+        st = _demand_state(params, rng, geo)
+    else:
+        st = _fixed_state(params, rng, geo)
+    for v in range(st.n):
+        update_pose(st.f, st.i, geo.seg, v)
+    return st
+
+
+def _fixed_state(params: Params, rng: np.random.Generator, geo: Geometry) -> WorldState:
+    sc = params.scenario
+    n = sc.n_cav + sc.n_hdv
+    st = WorldState.empty(n)
+    is_cav = [True] * sc.n_cav + [False] * sc.n_hdv
+    on_ring = [False] * (n - sc.hdv_on_ring) + [True] * sc.hdv_on_ring
+    # CAVs take the arms in a random order, one per arm first; entry HDVs follow.
+    arms = [int(a) for a in rng.permutation(N_ARMS)]
+    lane_dists: dict[tuple[int, int], list[float]] = {}
+    ring_taken: list[tuple[int, float]] = []
+    n_entry = 0
+    for v in range(n):
+        arm = arms[n_entry % N_ARMS] if not on_ring[v] else int(rng.integers(N_ARMS))
+        _set_route(st, v, arm, _draw_route(rng, sc), is_cav[v], rng, params)
+        st.f[F_V, v] = rng.uniform(sc.start_speed_min, sc.start_speed_max)
+        st.i[I_STATUS, v] = ACTIVE
+        if on_ring[v]:
+            _place_on_ring(st, v, geo, rng, ring_taken, sc.start_spacing)
+            continue
+        n_entry += 1
+        key = (arm, int(st.i[I_LANE, v]))
+        dist = rng.uniform(sc.start_dist_min, sc.start_dist_max)
+        taken = lane_dists.setdefault(key, [])
+        if any(abs(dist - d) < sc.start_spacing for d in taken):
+            dist = max(taken) + sc.start_spacing
+        taken.append(dist)
+        _place_on_entry(st, v, geo, dist)
+    st.i[I_AGENT, :sc.n_cav] = np.arange(sc.n_cav)
+    return st
+
+
+def _demand_state(params: Params, rng: np.random.Generator, geo: Geometry) -> WorldState:
+    sc = params.scenario
+    n_cav = n_agents(params)
+    rate = sc.flow * (1.0 - sc.cav_share) * sc.demand_duration / 3600.0
+    hdv_arms = np.concatenate([np.full(rng.poisson(rate), k) for k in range(N_ARMS)])
+    arms = np.concatenate([rng.integers(0, N_ARMS, n_cav), hdv_arms]).astype(int)
+    times = rng.uniform(0.0, sc.demand_duration, arms.size)
+    is_cav = np.arange(arms.size) < n_cav
+    # The first CAV arrives at t = 0, so an episode never opens with no agent.
+    if n_cav:
+        times[0] = 0.0
+    order = np.lexsort((np.arange(arms.size), times))
+    st = WorldState.empty(arms.size)
+    agent = 0
+    for v, src in enumerate(order):
+        _set_route(st, v, int(arms[src]), _draw_route(rng, sc), bool(is_cav[src]), rng, params)
+        st.f[F_V, v] = rng.uniform(sc.start_speed_min, sc.start_speed_max)
+        st.f[F_SPAWN_TIME, v] = times[src]
+        st.i[I_STATUS, v] = WAITING
+        _place_on_entry(st, v, geo, geo.seg[seg_id(ENTRY_LINE, int(arms[src]),
+                                                   int(st.i[I_LANE, v])), SEG_LEN])
+        if is_cav[src]:
+            st.i[I_AGENT, v] = agent
+            agent += 1
+    return st
+
+
+def scenario_summary(params: Params) -> dict[str, Any]:
+    """A JSON-ready description of the scenario settings (for records)."""
+    return {k: getattr(params.scenario, k) for k in params.scenario.__dataclass_fields__}
