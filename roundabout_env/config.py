@@ -10,7 +10,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from functools import cached_property
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from roundabout_env.geometry import Geometry
 
 NOISE_MODELS = ("lane_specific", "lane_agnostic", "none")
 
@@ -286,6 +292,23 @@ class Params:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+
+    @cached_property
+    def kernel(self) -> np.ndarray:
+        """The packed numeric vector the numba kernels read, computed once per instance.
+
+        Hashing the nested config on every step would cost more than the step itself.
+        """
+        from roundabout_env.kernel_params import kernel_params
+
+        return kernel_params(self)
+
+    @cached_property
+    def geometry(self) -> Geometry:
+        """The road's :class:`~roundabout_env.geometry.Geometry` (computed once)."""
+        from roundabout_env.geometry import build_geometry
+
+        return build_geometry(self.road)
 
 
 def _field_owner() -> dict[str, str]:

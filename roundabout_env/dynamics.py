@@ -26,7 +26,6 @@ from roundabout_env.geometry import (
     SEG_KAPPA,
     SEG_LEN,
     Geometry,
-    build_geometry,
     point_drivable,
     seg_of,
     seg_pose,
@@ -44,6 +43,7 @@ from roundabout_env.kernel_params import (
     P_AMAX,
     P_BRAKE_MAX,
     P_DT,
+    P_IDM_B,
     P_LANE_W,
     P_LC_FRONT,
     P_LC_REAR,
@@ -55,7 +55,6 @@ from roundabout_env.kernel_params import (
     P_SPAWN_GAP,
     P_VMAX,
     P_WID,
-    kernel_params,
 )
 from roundabout_env.routes import MAX_PIECES, ring_exit_arc_length, route_pieces
 from roundabout_env.shapes import corners_overlap, point_rect_distance, rect_corners
@@ -193,6 +192,25 @@ def lane_change_allowed(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray
 
 
 @njit(cache=True)
+def lane_change_mask(fs: np.ndarray, ins: np.ndarray, slots: np.ndarray,
+                     ring_radius: np.ndarray, kp: np.ndarray, n_accel: int) -> np.ndarray:
+    """``[A, 3 * n_accel]`` int8 mask of discrete actions for each slot.
+
+    Action ``n_accel * (delta + 1) + k`` is masked (0) where ``LC`` would refuse the lane
+    change ``delta`` now.
+    """
+    out = np.ones((slots.shape[0], 3 * n_accel), dtype=np.int8)
+    for a in range(slots.shape[0]):
+        if ins[I_STATUS, slots[a]] != ACTIVE:
+            continue
+        for d in range(2):
+            delta = 2 * d - 1
+            if not lane_change_allowed(fs, ins, ring_radius, kp, slots[a], delta):
+                out[a, n_accel * (delta + 1):n_accel * (delta + 2)] = 0
+    return out
+
+
+@njit(cache=True)
 def apply_lane_change(fs: np.ndarray, ins: np.ndarray, diverge_theta: np.ndarray,
                       ring_radius: np.ndarray, v: int, delta: int) -> None:
     """Move vehicle ``v`` to the adjacent ring lane without moving it physically."""
@@ -204,6 +222,25 @@ def apply_lane_change(fs: np.ndarray, ins: np.ndarray, diverge_theta: np.ndarray
     fs[F_RING_EXIT_S, v] = ring_exit_arc_length(theta, ring_radius[new],
                                                 diverge_theta[ins[I_ARM_OUT, v], new])
     ins[I_LANE, v] = new
+
+
+@njit(cache=True)
+def lane_change_safe(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+                     diverge_theta: np.ndarray, conflicts: np.ndarray, ring_radius: np.ndarray,
+                     kp: np.ndarray, v: int, delta: int) -> bool:
+    """MOBIL's safety criterion for a human driver's lane change.
+
+    After the change its own IDM acceleration must not be below ``-idm_decel``; the gap
+    condition ``Z`` already keeps the new follower's gap.
+    """
+    f2 = fs.copy()
+    i2 = ins.copy()
+    apply_lane_change(f2, i2, diverge_theta, ring_radius, v, delta)
+    pieces, npieces, d_major, d_minor = _paths(f2, i2, seg, merge_theta, diverge_theta,
+                                               conflicts, ring_radius)
+    a, _, _ = driver_model(f2, i2, seg, diverge_theta, conflicts, ring_radius, kp, pieces,
+                           npieces, d_major, d_minor, v)
+    return a >= -kp[P_IDM_B]
 
 
 @njit(cache=True)
@@ -263,6 +300,22 @@ def footprint_on_road(drivable: np.ndarray, fillets: np.ndarray, x: float, y: fl
 
 
 @njit(cache=True)
+def on_carriageway(e: float, lane: int, lane_width: float) -> bool:
+    """Whether the centre lies on the two-lane carriageway of its direction of travel.
+
+    Lane 0 (left/inner) may be left by half a lane to the left and 1.5 lanes to the right,
+    lane 1 the other way round; on the ring that is the annulus between the island and the
+    outer edge. Driving onto the opposite carriageway, or round the ring while still
+    assigned to an entry or exit arc, counts as leaving the road: it would make the lane
+    frame meaningless.
+    """
+    half = 0.5 * lane_width
+    if lane == 0:
+        return -half <= e <= half + lane_width
+    return -half - lane_width <= e <= half
+
+
+@njit(cache=True)
 def spawn_waiting(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, kp: np.ndarray,
                   t: float) -> None:
     """Put waiting vehicles whose time has come on their entry lane, if its start is free."""
@@ -294,8 +347,13 @@ def step_kernel(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
         fs: ``[N_FLOAT, V]`` float state, modified in place.
         ins: ``[N_INT, V]`` int state, modified in place.
         t: time at the start of the step [s].
-        seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius: the
-            :class:`Geometry` arrays.
+        seg: segment table (:class:`Geometry`).
+        merge_theta: ``[4, 2]`` merge angles [rad].
+        diverge_theta: ``[4, 2]`` diverge angles [rad].
+        conflicts: ``[C, N_CF_COLS]`` conflict points.
+        drivable: drivable-area scalars.
+        fillets: curb fillets.
+        ring_radius: ``[2]`` ring lane radii [m].
         kp: kernel parameters.
         accel_cmd: ``[V]`` CAV acceleration [m/s^2].
         yaw_cmd: ``[V]`` CAV relative heading rate [rad/s].
@@ -342,7 +400,10 @@ def step_kernel(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
             ins[I_PLAN_LANE, v] = ins[I_LANE, v]  # too late: leave from the current lane
         if request[v] == 0:
             continue
-        if lane_change_allowed(fs, ins, ring_radius, kp, v, request[v]):
+        if lane_change_allowed(fs, ins, ring_radius, kp, v, request[v]) and (
+                ins[I_IS_CAV, v] == 1 or lane_change_safe(fs, ins, seg, merge_theta,
+                                                          diverge_theta, conflicts,
+                                                          ring_radius, kp, v, request[v])):
             apply_lane_change(fs, ins, diverge_theta, ring_radius, v, request[v])
             ins[I_LC_RESULT, v] = 1
         else:
@@ -404,13 +465,14 @@ def step_kernel(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
                 ins[I_PARTNER, j] = v
     for v in range(n_v):
         if ins[I_STATUS, v] != ACTIVE:
-            if ins[I_STATUS, v] == EXITED and math.isnan(fs[F_EXIT_TIME, v]):
+            if ins[I_STATUS, v] == EXITED and fs[F_EXIT_TIME, v] < 0.0:
                 fs[F_EXIT_TIME, v] = t_end
             continue
         if hit[v]:
             ins[I_STATUS, v] = COLLIDED
-        elif not footprint_on_road(drivable, fillets, fs[F_X, v], fs[F_Y, v], fs[F_PSI, v],
-                                   length, width, corners_a):
+        elif not on_carriageway(fs[F_E, v], ins[I_LANE, v], kp[P_LANE_W]) or \
+                not footprint_on_road(drivable, fillets, fs[F_X, v], fs[F_Y, v], fs[F_PSI, v],
+                                      length, width, corners_a):
             ins[I_STATUS, v] = OFFROAD
         if ins[I_STATUS, v] != ACTIVE:
             fs[F_EXIT_TIME, v] = t_end
@@ -435,14 +497,11 @@ def step(state: WorldState, controls: Controls, params: Params,
     Returns:
         The world at ``t + dt``.
     """
-    kp = kernel_params(params)
+    kp = params.kernel
     out = state.copy()
     n = state.n
-    if kp[P_NOISE_MODE] != NOISE_NONE:
-        noise = rng.standard_normal((2, n))
-    else:
-        noise = np.zeros((2, n))
-    step_kernel(out.f, out.i, state.t, *_geometry_arrays(build_geometry(params.road)), kp,
+    noise = rng.standard_normal((2, n)) if kp[P_NOISE_MODE] != NOISE_NONE else np.zeros((2, n))
+    step_kernel(out.f, out.i, state.t, *_geometry_arrays(params.geometry), kp,
                 controls.accel, controls.yaw_rate, controls.lane_change, controls.lane_keep,
                 noise)
     out.steps = state.steps + 1
@@ -459,9 +518,7 @@ def driver_decisions(state: WorldState, params: Params) -> tuple[np.ndarray, np.
         ``(acceleration [V] in m/s^2, lane-change request [V] in {-1, 0, 1})``; zeros for
         inactive slots.
     """
-    geo = build_geometry(params.road)
-    kp = kernel_params(params)
-    return _driver_decisions(state.f, state.i, *_geometry_arrays(geo), kp)
+    return _driver_decisions(state.f, state.i, *_geometry_arrays(params.geometry), params.kernel)
 
 
 @njit(cache=True)

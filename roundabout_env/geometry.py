@@ -267,9 +267,12 @@ def _arc_circle_crossing(row: np.ndarray, radius: float) -> float:
 
 def _conflicts(seg: np.ndarray, radii: np.ndarray, merge_theta: np.ndarray,
                lane_width: float) -> np.ndarray:
-    """One row per crossing or merge; a crossing is cleared once the centre is past the
-    other lane's band (half a lane width over the sine of the crossing angle) plus half a
-    vehicle length; the caller adds the vehicle length, see ``hdv.py``."""
+    """One row per crossing or merge between an arc and a ring lane.
+
+    ``CF_CLEAR`` of a crossing is half a lane width over the sine of the crossing angle: how
+    far past the point a centre is out of the other lane's band (``hdv.py`` adds half a
+    vehicle length and a margin); merges have 0.
+    """
     rows = []
     for k in range(N_ARMS):
         # Left entry lane crosses the outer ring lane, then merges into the inner lane.

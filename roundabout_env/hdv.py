@@ -9,9 +9,10 @@ planners' predictions all call it.
   the point goes first), and (c) a stop line at the yield point while the gap is refused.
 * Gap acceptance: before its yield point (the end of the entry lane, or the diverge point of
   an exit that crosses the outer lane) a driver checks each vehicle of the priority stream
-  that will reach the conflict point: the gap is refused if that vehicle is in the conflict
-  zone, or will reach the point less than the driver's critical gap after the driver reaches
-  the yield line (unless it will also have cleared the point by then). The driver commits
+  that will reach the conflict point: the gap is accepted if that vehicle arrives no sooner
+  than the driver's critical gap and no sooner than a safety lag after the driver, at full
+  IDM acceleration, would have cleared the point, or if it will have cleared the point a
+  safety lag before the driver gets there (:func:`gap_accepted`). The driver commits
   once it accepts and could no longer stop comfortably, or on passing the yield point;
   committed vehicles are projected onto the priority stream, so circulating drivers react
   to them (CAVs included).
@@ -52,16 +53,17 @@ from roundabout_env.kernel_params import (
     P_LEN,
     P_LK_FULLV,
     P_LK_MAXH,
-    P_LK_TLAT,
     P_LK_THEAD,
+    P_LK_TLAT,
     P_LOOK_AHEAD,
     P_MULT_PHI_IN,
     P_MULT_PHI_OUT,
     P_MULT_V_IN,
     P_MULT_V_OUT,
     P_PHIDOT_MAX,
+    P_WID,
 )
-from roundabout_env.routes import path_distance, ring_exit_arc_length
+from roundabout_env.routes import PC_CUM, PC_S0, PC_S1, PC_SEG, path_distance, ring_exit_arc_length
 from roundabout_env.state import (
     ACTIVE,
     F_CRIT_GAP,
@@ -69,6 +71,8 @@ from roundabout_env.state import (
     F_S,
     F_V,
     F_V0,
+    F_X,
+    F_Y,
     I_ARM_IN,
     I_ARM_OUT,
     I_COMMITTED,
@@ -81,6 +85,8 @@ from roundabout_env.state import (
 FAR = 1.0e6  # gap used when nothing is ahead [m]
 LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane change starts [m]
 LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
+GAP_SAFETY_LAG = 1.0  # time between two vehicles passing a conflict point a driver accepts [s]
+DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the ring lane [m]
 
 
 @njit(cache=True)
@@ -149,22 +155,42 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
     A vehicle is in the minor stream of a conflict if its path runs through the point on
     the arc; otherwise in the major stream if its path runs through it on the ring lane;
     ``nan`` where neither. Negative values mean "passed by that much" (own segment only).
+    Same result as :func:`routes.path_distance` per pair, in one pass over the pieces.
     """
     n_c = conflicts.shape[0]
+    d_major[:, :] = math.nan
+    d_minor[:, :] = math.nan
     for v in range(fs.shape[1]):
-        for c in range(n_c):
-            d_major[c, v] = math.nan
-            d_minor[c, v] = math.nan
         if ins[I_STATUS, v] != ACTIVE:
             continue
-        for c in range(n_c):
-            dm = path_distance(pieces[v], npieces[v], int(conflicts[c, CF_MINOR_SEG]),
-                               conflicts[c, CF_MINOR_S], ring_radius)
-            if not math.isnan(dm):
-                d_minor[c, v] = dm
-                continue
-            d_major[c, v] = path_distance(pieces[v], npieces[v], int(conflicts[c, CF_MAJOR_SEG]),
-                                          conflicts[c, CF_MAJOR_S], ring_radius)
+        for kind in range(2):  # minor (arc) points first, then major (ring) points
+            col = CF_MINOR_SEG if kind == 0 else CF_MAJOR_SEG
+            col_s = CF_MINOR_S if kind == 0 else CF_MAJOR_S
+            for p in range(npieces[v]):
+                sid = int(pieces[v, p, PC_SEG])
+                s0 = pieces[v, p, PC_S0]
+                s1 = pieces[v, p, PC_S1]
+                cum = pieces[v, p, PC_CUM]
+                for c in range(n_c):
+                    if int(conflicts[c, col]) != sid:
+                        continue
+                    if kind == 1 and not math.isnan(d_minor[c, v]):
+                        continue
+                    target = d_minor if kind == 0 else d_major
+                    if not math.isnan(target[c, v]):
+                        continue
+                    sc = conflicts[c, col_s]
+                    if sid < 2:
+                        circ = TWO_PI * ring_radius[sid]
+                        ahead = (sc - s0) % circ
+                        if ahead <= s1 - s0:
+                            target[c, v] = cum + ahead
+                        elif p == 0:
+                            target[c, v] = ahead - circ
+                    elif s0 <= sc <= s1:
+                        target[c, v] = cum + sc - s0
+                    elif p == 0 and sc < s0:
+                        target[c, v] = sc - s0
 
 
 @njit(cache=True)
@@ -181,21 +207,46 @@ def _yield_distance(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, v: int) ->
 
 
 @njit(cache=True)
+def time_to_cover(dist: float, v: float, accel: float, v0: float) -> float:
+    """Time to drive ``dist`` from speed ``v`` accelerating at ``accel`` up to ``v0`` [s]."""
+    if dist <= 0.0:
+        return 0.0
+    if v >= v0:
+        return dist / max(v, 1e-6)
+    t_acc = (v0 - v) / accel
+    d_acc = 0.5 * (v + v0) * t_acc
+    if dist <= d_acc:
+        return (-v + math.sqrt(v * v + 2.0 * accel * dist)) / accel
+    return t_acc + (dist - d_acc) / v0
+
+
+@njit(cache=True)
 def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
-                 d_major: np.ndarray, d_minor: np.ndarray, v: int, d_yield: float) -> bool:
-    """Gap acceptance of vehicle ``v`` for every conflict behind its next yield point."""
+                 d_major: np.ndarray, d_minor: np.ndarray, v: int) -> bool:
+    """Gap acceptance of vehicle ``v`` for every conflict behind its next yield point.
+
+    Against each priority vehicle that will reach the conflict point the gap is accepted if
+    that vehicle (a) is not in the conflict zone and arrives no sooner than the driver's
+    critical gap ``tc`` and no sooner than ``GAP_SAFETY_LAG`` after the driver, accelerating
+    at the IDM maximum from its current speed, has cleared the point; or (b) will itself have
+    cleared the point ``GAP_SAFETY_LAG`` before the driver gets there.
+    """
     exiting = ins[I_STAGE, v] == RING
     length = kp[P_LEN]
     speed = fs[F_V, v]
-    t_line = max(d_yield - 0.5 * length, 0.0) / max(speed, 1.0)
+    v0 = fs[F_V0, v]
+    a = kp[P_IDM_A]
     tc = fs[F_CRIT_GAP, v] * (kp[P_EXIT_GAP_FACTOR] if exiting else 1.0)
     for c in range(conflicts.shape[0]):
-        if math.isnan(d_minor[c, v]) or (conflicts[c, CF_IS_EXIT] == 1.0) != exiting:
+        d_own = d_minor[c, v]
+        if math.isnan(d_own) or (conflicts[c, CF_IS_EXIT] == 1.0) != exiting:
             continue
         if conflicts[c, CF_KIND] == 0.0:
             zone_back = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5
         else:
             zone_back = length + kp[P_IDM_S0]
+        t_own_arrive = time_to_cover(d_own - 0.5 * length, speed, a, v0)
+        t_own_clear = time_to_cover(d_own + zone_back, speed, a, v0)
         for j in range(fs.shape[1]):
             dj = d_major[c, j]
             if j == v or math.isnan(dj) or dj < -zone_back:
@@ -204,8 +255,9 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
                 return False
             vj = max(fs[F_V, j], 0.1)
             t_arrive = dj / vj
-            t_cleared = (dj + zone_back) / vj
-            if t_arrive < t_line + tc and t_cleared > t_line:
+            after = t_arrive >= tc and t_arrive >= t_own_clear + GAP_SAFETY_LAG
+            before = (dj + zone_back) / vj + GAP_SAFETY_LAG <= t_own_arrive
+            if not (after or before):
                 return False
     return True
 
@@ -226,13 +278,28 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     gap = FAR
     v_lead = 0.0
     n_v = fs.shape[1]
-    # (a) Vehicles ahead along the route.
+    # (a) Vehicles ahead along the route; on the ring also those of the other lane whose
+    # footprint reaches into this one (mid lane change, drifting).
+    ring_lane = -1
+    for p in range(npieces[v]):
+        if pieces[v, p, PC_SEG] < 2:
+            ring_lane = int(pieces[v, p, PC_SEG])
+    r_v = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
+    reach = kp[P_WID] + 0.3
     for j in range(n_v):
         if j == v or ins[I_STATUS, j] != ACTIVE:
             continue
-        sj = seg_of(ins[I_STAGE, j], ins[I_ARM_IN, j] if ins[I_STAGE, j] < RING
-                    else ins[I_ARM_OUT, j], ins[I_LANE, j])
-        d = path_distance(pieces[v], npieces[v], sj, fs[F_S, j], ring_radius)
+        stage_j = ins[I_STAGE, j]
+        sj = seg_of(stage_j, ins[I_ARM_IN, j] if stage_j < RING else ins[I_ARM_OUT, j],
+                    ins[I_LANE, j])
+        s_j = fs[F_S, j]
+        if stage_j == RING and ring_lane >= 0 and sj != ring_lane:
+            r_j = math.sqrt(fs[F_X, j] ** 2 + fs[F_Y, j] ** 2)
+            if abs(r_j - ring_radius[ring_lane]) < reach or \
+                    (ins[I_STAGE, v] == RING and abs(r_j - r_v) < reach):
+                s_j = s_j / ring_radius[sj] * ring_radius[ring_lane]
+                sj = ring_lane
+        d = path_distance(pieces[v], npieces[v], sj, s_j, ring_radius, DIVERGE_OVERLAP)
         if d >= 0.0 and d <= look and d - length < gap:
             gap = d - length
             v_lead = fs[F_V, j]
@@ -240,8 +307,9 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     for c in range(conflicts.shape[0]):
         minor = not math.isnan(d_minor[c, v])
         mine = d_minor[c, v] if minor else d_major[c, v]
-        if math.isnan(mine) or mine < 0.0 or mine > look:
-            continue
+        if math.isnan(mine) or mine < 0.0 or mine > look or \
+                (minor and ins[I_COMMITTED, v] == 0):
+            continue  # an uncommitted minor vehicle is handled by gap acceptance below
         clear = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5 if conflicts[c, CF_KIND] == 0.0 \
             else 0.0
         for j in range(n_v):
@@ -261,7 +329,7 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     d_yield = _yield_distance(fs, ins, seg, v)
     if not math.isnan(d_yield) and d_yield <= look:
         speed = fs[F_V, v]
-        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v, d_yield):
+        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v):
             if d_yield - 0.5 * length <= speed * speed / (2.0 * kp[P_IDM_B]) + 1.0:
                 commit = 1
         elif d_yield - 0.5 * length < gap:
@@ -272,7 +340,7 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     request = 0
     lane = ins[I_LANE, v]
     plan = ins[I_PLAN_LANE, v]
-    if ins[I_STAGE, v] == RING and plan != lane:
+    if ins[I_STAGE, v] == RING and plan != lane and fs[F_V, v] >= kp[P_LK_FULLV]:
         rem = planned_lane_remaining(fs, ins, ring_radius, diverge_theta, v)
         if LC_WINDOW_MIN <= rem <= LC_WINDOW_MAX:
             request = 1 if plan > lane else -1
@@ -282,8 +350,10 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
 @njit(cache=True)
 def planned_lane_remaining(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
                            diverge_theta: np.ndarray, v: int) -> float:
-    """Arc length left on the planned exit lane before its diverge point, for a vehicle on
-    the ring [m]."""
+    """Arc length left on the planned exit lane before its diverge point [m].
+
+    For a vehicle on the ring; negative once it is past that point.
+    """
     lane = ins[I_LANE, v]
     plan = ins[I_PLAN_LANE, v]
     theta = fs[F_S, v] / ring_radius[lane]

@@ -125,6 +125,7 @@ class Recorder:
             t=t, **floats, **ints, seg=np.stack([r[3] for r in self._rows]),
             is_cav=last.i[I_IS_CAV].copy(), agent=last.i[I_AGENT].copy(),
             arm_in=last.i[I_ARM_IN].copy(), arm_out=last.i[I_ARM_OUT].copy(),
-            spawn_time=last.f[F_SPAWN_TIME].copy(), exit_time=last.f[F_EXIT_TIME].copy(),
+            spawn_time=last.f[F_SPAWN_TIME].copy(),
+            exit_time=np.where(last.f[F_EXIT_TIME] < 0.0, np.nan, last.f[F_EXIT_TIME]),
             length=self.params.vehicle.length, width=self.params.vehicle.width,
             dt=self.params.dynamics.dt, scenario=self.params.scenario.name)

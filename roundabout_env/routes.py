@@ -109,12 +109,13 @@ def route_pieces(seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.nda
 
 @njit(cache=True)
 def path_distance(pieces: np.ndarray, n: int, sid: int, s: float,
-                  ring_radius: np.ndarray) -> float:
+                  ring_radius: np.ndarray, overrun: float) -> float:
     """Distance along the path ahead to the point ``(sid, s)``; ``nan`` if not on it [m].
 
     A point behind the vehicle on its own segment is reported as a negative distance (down
     to one circumference on the ring, the whole segment elsewhere), so callers can tell
-    "just passed" from "not on my path".
+    "just passed" from "not on my path". Points on a ring piece up to ``overrun`` beyond its
+    end (where the route diverges, but the exit arc still overlaps the lane) count as on it.
     """
     for p in range(n):
         if int(pieces[p, PC_SEG]) != sid:
@@ -124,7 +125,7 @@ def path_distance(pieces: np.ndarray, n: int, sid: int, s: float,
         if sid < 2:
             circ = TWO_PI * ring_radius[sid]
             ahead = (s - s0) % circ
-            if ahead <= span:
+            if ahead <= span + overrun:
                 return pieces[p, PC_CUM] + ahead
             if p == 0:
                 return ahead - circ

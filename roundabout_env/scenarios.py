@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from roundabout_env.config import Params, ScenarioConfig, apply_overrides
-from roundabout_env.dynamics import update_pose
+from roundabout_env.dynamics import spawn_waiting, update_pose
 from roundabout_env.geometry import (
     ENTRY_LINE,
     N_ARMS,
@@ -35,7 +35,6 @@ from roundabout_env.geometry import (
     SEG_LEN,
     TWO_PI,
     Geometry,
-    build_geometry,
     seg_id,
 )
 from roundabout_env.routes import ring_exit_arc_length
@@ -120,9 +119,12 @@ def _place_on_entry(st: WorldState, v: int, geo: Geometry, dist: float) -> None:
 
 def _place_on_ring(st: WorldState, v: int, geo: Geometry, rng: np.random.Generator,
                    taken: list[tuple[int, float]], spacing: float) -> None:
-    """Put a circulating vehicle at a free spot of its lane, at least ``spacing`` from the
-    others there; its entry arm becomes the last one upstream of it, and its exit arm is
-    kept if at least 45 degrees ahead, else moved one arm on."""
+    """Put a circulating vehicle at a free spot of its lane.
+
+    The spot is at least ``spacing`` from the others in that lane; the entry arm becomes the
+    last one upstream of it, and the exit arm is kept if at least 45 degrees ahead, else moved
+    one arm on.
+    """
     lane = int(st.i[I_LANE, v])
     radius = geo.ring_radius[lane]
     for _ in range(1000):
@@ -156,13 +158,11 @@ def initial_state(params: Params, rng: np.random.Generator) -> WorldState:
         The state at ``t = 0``; CAV slots carry agent indices ``0 ... n_agents - 1``.
     """
     sc = params.scenario
-    geo = build_geometry(params.road)
-    if sc.flow > 0:
-        st = _demand_state(params, rng, geo)
-    else:
-        st = _fixed_state(params, rng, geo)
+    geo = params.geometry
+    st = _demand_state(params, rng, geo) if sc.flow > 0 else _fixed_state(params, rng, geo)
     for v in range(st.n):
         update_pose(st.f, st.i, geo.seg, v)
+    spawn_waiting(st.f, st.i, geo.seg, params.kernel, 0.0)
     return st
 
 

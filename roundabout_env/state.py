@@ -26,7 +26,7 @@ F_CRIT_GAP = 9  # driver's critical gap (HDV) [s]
 F_ACCEL = 10  # acceleration applied in the last step [m/s^2]
 F_YAW_RATE = 11  # relative heading rate applied in the last step [rad/s]
 F_SPAWN_TIME = 12  # time at which the vehicle enters the world [s]
-F_EXIT_TIME = 13  # time at which it left (exit, collision, off-road); nan while in [s]
+F_EXIT_TIME = 13  # time at which it left (exit, collision, off-road); -1 until then [s]
 F_ODOMETER = 14  # distance driven along its lanes [m]
 N_FLOAT = 15
 
@@ -77,7 +77,7 @@ class WorldState:
     def empty(cls, n_vehicles: int) -> WorldState:
         """A state with ``n_vehicles`` slots, all waiting."""
         f = np.zeros((N_FLOAT, n_vehicles))
-        f[F_EXIT_TIME] = np.nan
+        f[F_EXIT_TIME] = -1.0
         i = np.zeros((N_INT, n_vehicles), dtype=np.int64)
         i[I_PARTNER] = -1
         i[I_AGENT] = -1
@@ -122,5 +122,5 @@ class WorldState:
         if not isinstance(other, WorldState):
             return NotImplemented
         return (self.t == other.t and self.steps == other.steps
-                and np.array_equal(self.f, other.f, equal_nan=True)
+                and np.array_equal(self.f, other.f)
                 and np.array_equal(self.i, other.i))

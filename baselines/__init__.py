@@ -1,0 +1,1 @@
+"""Baseline planners that act through the same agent API as the MCTS."""

@@ -1,0 +1,1 @@
+"""Planners: the common agent API and the safety-pruned MCTS (issue #4)."""

@@ -1,0 +1,365 @@
+"""PettingZoo ``ParallelEnv`` shell over the pure core (agents are the CAVs)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from roundabout_env import actions as act
+from roundabout_env.config import Params
+from roundabout_env.dynamics import Controls, lane_change_mask, step
+from roundabout_env.geometry import STAGE_NAMES
+from roundabout_env.observations import observation_bounds, observe
+from roundabout_env.rewards import interim_rewards, reward_weights
+from roundabout_env.scenarios import initial_state, make_params, n_agents
+from roundabout_env.state import (
+    ACTIVE,
+    F_ACCEL,
+    F_E,
+    F_PSI,
+    F_V,
+    F_X,
+    F_Y,
+    F_YAW_RATE,
+    I_AGENT,
+    I_IS_CAV,
+    I_LANE,
+    I_LC_RESULT,
+    I_STAGE,
+    I_STATUS,
+    STATUS_NAMES,
+    WAITING,
+    WorldState,
+)
+
+RENDER_MODES = ("human", "rgb_array")
+_LC_NAMES = {0: "none", 1: "granted", -1: "refused"}
+N_GLOBAL = 8  # per-slot entries of state(): active, is_cav, x, y, cos psi, sin psi, v, lane
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything a model-based planner needs, immutable.
+
+    Attributes:
+        state: read-only copy of the world.
+        params: world parameters (frozen).
+        agents: live agent ids.
+        agent_slots: vehicle slot of every possible agent, ``[n_agents]``, read-only.
+        action_type: ``"discrete"`` or ``"continuous"``.
+    """
+
+    state: WorldState
+    params: Params
+    agents: tuple[str, ...]
+    agent_slots: np.ndarray
+    action_type: str
+
+    @property
+    def t(self) -> float:
+        """Simulation time [s]."""
+        return self.state.t
+
+    def slot(self, agent: str) -> int:
+        """Vehicle slot of ``agent``."""
+        return int(self.agent_slots[int(agent.split("_")[1])])
+
+
+class RoundaboutParallelEnv(ParallelEnv):
+    """Dual-lane roundabout with CAV agents ``cav_0 ...``; HDVs are part of the world.
+
+    Observations follow :mod:`roundabout_env.observations`; actions
+    :mod:`roundabout_env.actions`; rewards :mod:`roundabout_env.rewards`. An agent is
+    terminated when it exits, collides or leaves the road, and every agent is truncated at
+    ``time_limit``. In the ``demand`` scenario agents appear when their vehicle enters the
+    map; stretches with no live CAV but more to come are simulated at once (idle CAV
+    commands are irrelevant then), so ``agents`` is empty only at the end.
+
+    ``infos[agent]`` holds ``action_mask`` (``[15]`` int8, discrete type: lane-change actions
+    masked where ``LC`` would refuse them), and the per-step figures ``t``, ``speed``,
+    ``accel``, ``yaw_rate``, ``lateral_offset``, ``stage``, ``lane``, ``lane_change``
+    (``"granted"``, ``"refused"`` or ``"none"``) and ``status``.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "roundabout_v0", "render_modes": list(RENDER_MODES), "render_fps": 5,
+        "is_parallelizable": True}
+
+    def __init__(self, scenario: str = "case2", *, action_type: str = "discrete",
+                 render_mode: str | None = None, **overrides: Any) -> None:
+        """Create the env.
+
+        Args:
+            scenario: preset name (:mod:`roundabout_env.scenarios`).
+            action_type: ``"discrete"`` or ``"continuous"``.
+            render_mode: ``None``, ``"human"`` or ``"rgb_array"``.
+            **overrides: flat config overrides (any field of :class:`Params` groups).
+
+        Raises:
+            ValueError: bad scenario, action type, render mode, override, or a scenario
+                without CAVs.
+        """
+        self.params = make_params(scenario, **overrides)
+        if action_type not in act.ACTION_TYPES:
+            raise ValueError(f"unknown action_type {action_type!r}; expected one of "
+                             f"{act.ACTION_TYPES}")
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {render_mode!r}; expected None or one of "
+                             f"{RENDER_MODES}")
+        n = n_agents(self.params)
+        if n == 0:
+            raise ValueError(f"scenario {scenario!r} has no CAV, and a PettingZoo env needs at "
+                             "least one agent; run it through roundabout_env.run_episode "
+                             "(the core) instead")
+        self.action_type = action_type
+        self.render_mode = render_mode
+        self.possible_agents = [f"cav_{k}" for k in range(n)]
+        self.agents: list[str] = []
+        lo, hi = observation_bounds(self.params.observation.n_neighbors)
+        self._obs_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
+        self._act_spaces = {a: act.action_space(action_type, self.params)
+                            for a in self.possible_agents}
+        self._index = {a: k for k, a in enumerate(self.possible_agents)}
+        self._geo = self.params.geometry
+        self._kp = self.params.kernel
+        self._reward_weights = reward_weights(self.params)
+        self._world: WorldState | None = None
+        self._rng: np.random.Generator | None = None
+        self._slots = np.zeros(n, dtype=np.int64)
+        self._renderer: Any = None
+        self._controls = Controls.idle(0)
+        self._pending = False
+
+    # -- spaces ----------------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        """Observation space of ``agent`` (the same object on every call)."""
+        return self._obs_spaces[self._known(agent)]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """Action space of ``agent`` (the same object on every call)."""
+        return self._act_spaces[self._known(agent)]
+
+    @property
+    def state_space(self) -> spaces.Box:
+        """Space of :meth:`state`: ``N_GLOBAL`` entries per vehicle slot."""
+        return spaces.Box(-2.0, 2.0, shape=(N_GLOBAL * self._n_slots(),), dtype=np.float32)
+
+    def _n_slots(self) -> int:
+        return self._world.n if self._world is not None else 0
+
+    def _known(self, agent: str) -> str:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; possible agents: {self.possible_agents}")
+        return agent
+
+    # -- episode ---------------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None, options: dict | None = None
+              ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Start an episode; ``seed`` seeds the episode generator (kept across resets)."""
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        world = initial_state(self.params, self._rng)
+        for slot in np.flatnonzero(world.i[I_AGENT] >= 0):
+            self._slots[world.i[I_AGENT, slot]] = slot
+        self._world = world
+        self._controls = Controls.idle(world.n)
+        self._pending = bool(np.any((world.i[I_IS_CAV] == 1) & (world.i[I_STATUS] == WAITING)))
+        self.agents = self._live_agents()
+        slots = self._slots_of(self.agents)
+        return self._observe(self.agents, slots), self._infos(self.agents, slots)
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Advance one step ``dt`` with one action per live agent.
+
+        Raises:
+            KeyError: an unknown agent id.
+            ValueError: an action for an agent that is not live, a missing action, or an
+                action outside its space. The world is unchanged after a rejected step.
+        """
+        if self._world is None:
+            raise RuntimeError("step() before reset()")
+        self._check_actions(actions)
+        before = self._world
+        controls = self._controls
+        controls.accel[:] = 0.0
+        controls.lane_change[:] = 0
+        for agent, action in actions.items():
+            act.fill_controls(controls, int(self._slots[self._index[agent]]), action,
+                              self.action_type, self.params)
+        after = step(before, controls, self.params, self._rng)
+        live = self.agents
+        slots = self._slots_of(live)
+        rew = interim_rewards(before.f, before.i, after.f, after.i, slots,
+                              self._reward_weights, self.params.dynamics.v_des).tolist()
+        done = (after.i[I_STATUS, slots] != ACTIVE).tolist()
+        out_of_time = after.t >= self.params.scenario.time_limit - 1e-9
+        rewards = dict(zip(live, rew, strict=True))
+        terminations = dict(zip(live, done, strict=True))
+        truncations = dict.fromkeys(live, out_of_time)
+        if out_of_time:
+            truncations.update((a, False) for a, d in terminations.items() if d)
+        self._world = after
+        new: list[str] = []
+        if self._pending:
+            if not out_of_time and all(done):
+                self._fast_forward()
+            new = [a for a in self._live_agents() if a not in terminations]
+            self._pending = bool(np.any((self._world.i[I_IS_CAV] == 1)
+                                        & (self._world.i[I_STATUS] == WAITING)))
+        for a in new:
+            rewards[a] = 0.0
+            terminations[a] = False
+            truncations[a] = False
+        agents = live + new
+        all_slots = np.concatenate([slots, self._slots_of(new)]) if new else slots
+        obs = self._observe(agents, all_slots)
+        infos = self._infos(agents, all_slots)
+        if not out_of_time and (new or any(done)):
+            self.agents = [a for a, d in zip(live, done, strict=True) if not d] + new
+        elif out_of_time:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _fast_forward(self) -> None:
+        """Step the world with idle commands until a CAV appears or time runs out."""
+        world = self._world
+        assert world is not None
+        cav = world.i[I_IS_CAV] == 1
+        idle = Controls.idle(world.n)
+        limit = self.params.scenario.time_limit - 1e-9
+        while world.t < limit and not np.any(cav & (world.i[I_STATUS] == ACTIVE)) \
+                and np.any(cav & (world.i[I_STATUS] == WAITING)):
+            world = step(world, idle, self.params, self._rng)
+        self._world = world
+
+    def _check_actions(self, actions: dict[str, Any]) -> None:
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict agent -> action, got {type(actions)}")
+        live = set(self.agents)
+        for agent, action in actions.items():
+            self._known(agent)
+            if agent not in live:
+                raise ValueError(f"action for agent {agent!r}, which is not live (terminated, "
+                                 f"truncated or not yet in the world); live agents: "
+                                 f"{self.agents}")
+            act.validate(agent, action, self.action_type, self._act_spaces[agent])
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"missing actions for live agents {missing}; expected one action "
+                             f"per live agent in {self._act_spaces[missing[0]]}")
+
+    # -- views -----------------------------------------------------------------------------
+
+    def _live_agents(self) -> list[str]:
+        world = self._world
+        assert world is not None
+        return [a for k, a in enumerate(self.possible_agents)
+                if world.i[I_STATUS, self._slots[k]] == ACTIVE]
+
+    def _observe(self, agents: list[str], slots: np.ndarray) -> dict[str, np.ndarray]:
+        if not agents:
+            return {}
+        world = self.world
+        geo = self._geo
+        oc = self.params.observation
+        mat = observe(world.f, world.i, slots, geo.seg, geo.merge_theta, geo.diverge_theta,
+                      geo.ring_radius, self.params.dynamics.v_max, geo.lane_width, oc.radius,
+                      oc.n_neighbors)
+        return {a: mat[k] for k, a in enumerate(agents)}
+
+    def action_masks(self, agents: list[str]) -> np.ndarray:
+        """``[A, 15]`` int8 masks of the discrete actions ``LC`` would accept now."""
+        return self._masks(self._slots_of([self._known(a) for a in agents]))
+
+    def _masks(self, slots: np.ndarray) -> np.ndarray:
+        world = self.world
+        return lane_change_mask(world.f, world.i, slots, self._geo.ring_radius, self._kp,
+                                act.N_ACCEL)
+
+    def _slots_of(self, agents: list[str]) -> np.ndarray:
+        index = self._index
+        return self._slots[[index[a] for a in agents]]
+
+    def _infos(self, agents: list[str], slots: np.ndarray) -> dict[str, dict[str, Any]]:
+        if not agents:
+            return {}
+        world = self.world
+        masks = self._masks(slots)
+        f = world.f[:, slots]
+        i = world.i[:, slots]
+        rows = zip(f[F_V].tolist(), f[F_ACCEL].tolist(), f[F_YAW_RATE].tolist(),
+                   f[F_E].tolist(), i[I_STAGE].tolist(), i[I_LANE].tolist(),
+                   i[I_LC_RESULT].tolist(), i[I_STATUS].tolist(), strict=True)
+        t = world.t
+        return {a: {"action_mask": masks[k], "t": t, "speed": speed, "accel": accel,
+                    "yaw_rate": yaw, "lateral_offset": e, "stage": STAGE_NAMES[stage],
+                    "lane": lane, "lane_change": _LC_NAMES[lc], "status": STATUS_NAMES[status]}
+                for k, (a, (speed, accel, yaw, e, stage, lane, lc, status))
+                in enumerate(zip(agents, rows, strict=True))}
+
+    def state(self) -> np.ndarray:
+        """Global state ``[N_GLOBAL * V]`` float32 over all vehicle slots.
+
+        Per slot: active, is_cav, x / 100, y / 100, cos psi, sin psi, v / v_max, lane (zeros
+        for slots not in the world).
+        """
+        world = self._world
+        if world is None:
+            raise RuntimeError("state() before reset()")
+        active = world.i[I_STATUS] == ACTIVE
+        psi = world.f[F_PSI]
+        cols = np.stack([active, world.i[I_IS_CAV], world.f[F_X] / 100.0, world.f[F_Y] / 100.0,
+                         np.cos(psi), np.sin(psi), world.f[F_V] / self.params.dynamics.v_max,
+                         world.i[I_LANE]]).astype(np.float32)
+        cols[:, ~active] = 0.0
+        return cols.T.reshape(-1)
+
+    def snapshot(self) -> Snapshot:
+        """An immutable copy of everything a model-based planner needs."""
+        if self._world is None:
+            raise RuntimeError("snapshot() before reset()")
+        slots = self._slots.copy()
+        slots.setflags(write=False)
+        return Snapshot(self._world.frozen(), self.params, tuple(self.agents), slots,
+                        self.action_type)
+
+    @property
+    def world(self) -> WorldState:
+        """The current world state (do not modify; use :meth:`snapshot` to keep one)."""
+        if self._world is None:
+            raise RuntimeError("world before reset()")
+        return self._world
+
+    def render(self) -> np.ndarray | None:
+        """Draw the current world: an RGB array for ``"rgb_array"``, a window for ``"human"``."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from roundabout_env.render import Renderer
+
+            self._renderer = Renderer(self.params, render_mode=self.render_mode,
+                                      fps=self.metadata["render_fps"])
+        frame = self._renderer.draw(self.world)
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        """Close the renderer, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def parallel_env(scenario: str = "case2", *, action_type: str = "discrete",
+                 render_mode: str | None = None, **overrides: Any) -> RoundaboutParallelEnv:
+    """Create the PettingZoo parallel env (see :class:`RoundaboutParallelEnv`)."""
+    return RoundaboutParallelEnv(scenario, action_type=action_type, render_mode=render_mode,
+                                 **overrides)
+

@@ -1,0 +1,61 @@
+"""Run episodes of a scenario with the built-in rule-based CAV policy and summarise them.
+
+Example::
+
+    python scripts/simulate.py --scenario case2 --episodes 20 --seed 0 --gif case2.gif
+
+CAVs are driven by the noise-free human-driver model (``baselines.idm.IdmPlanner``) until
+the planners land. Episode ``i`` uses the seed ``episode_seed(seed, i)``. A progress bar goes
+to stderr; with ``--out`` every episode's metrics are appended to a JSONL file as soon as it
+ends; the last line on stdout is the JSON summary of the run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from baselines.idm import IdmPlanner
+from roundabout_env.aggregate import aggregate
+from roundabout_env.episode import episode_seed, run_episode
+from roundabout_env.scenarios import PRESETS
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario", default="case2", choices=sorted(PRESETS))
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--action-type", default="discrete", choices=["discrete", "continuous"])
+    parser.add_argument("--gif", type=Path, help="write a GIF of the first episode here")
+    parser.add_argument("--out", type=Path, help="append per-episode metrics (JSONL) here")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    summaries = []
+    planner = IdmPlanner()
+    for i in tqdm(range(args.episodes), desc=args.scenario, unit="ep", file=sys.stderr):
+        frames = [] if (args.gif is not None and i == 0) else None
+        result = run_episode(args.scenario, planner, episode_seed(args.seed, i),
+                             action_type=args.action_type, frames=frames)
+        summaries.append(result.metrics)
+        if args.out is not None:
+            with args.out.open("a") as fh:
+                fh.write(json.dumps({"episode": i, "seed": result.seed, **result.metrics}) + "\n")
+        if frames:
+            from roundabout_env.render import save_gif
+
+            save_gif(frames, args.gif)
+    summary = {"scenario": args.scenario, "seed": args.seed, **aggregate(summaries)}
+    if args.gif is not None:
+        summary["gif"] = str(args.gif)
+    sys.stdout.write(json.dumps(summary) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+from hypothesis import settings
+
+from roundabout_env.dynamics import update_pose
+from roundabout_env.geometry import RING, seg_id
+from roundabout_env.routes import ring_exit_arc_length
+from roundabout_env.scenarios import make_params
+from roundabout_env.state import (
+    ACTIVE,
+    F_CRIT_GAP,
+    F_RING_EXIT_S,
+    F_S,
+    F_V,
+    F_V0,
+    I_AGENT,
+    I_ARM_IN,
+    I_ARM_OUT,
+    I_IS_CAV,
+    I_LANE,
+    I_PLAN_LANE,
+    I_STAGE,
+    I_STATUS,
+    WorldState,
+)
+
+# numba compiles on first call: a per-example deadline would only measure that.
+settings.register_profile("project", deadline=None)
+settings.load_profile("project")
+
+
+@pytest.fixture
+def params():
+    return make_params("case2", noise_model="none")
+
+
+def place(st: WorldState, v: int, params, *, stage: int, arm_in: int, arm_out: int, lane: int,
+          s: float, speed: float, is_cav: bool, e: float = 0.0, agent: int = -1,
+          crit_gap: float = 3.0) -> None:
+    """Put vehicle slot ``v`` at a hand-chosen place of the lane graph."""
+    geo = params.geometry
+    st.i[I_STAGE, v] = stage
+    st.i[I_ARM_IN, v] = arm_in
+    st.i[I_ARM_OUT, v] = arm_out
+    st.i[I_LANE, v] = lane
+    st.i[I_PLAN_LANE, v] = lane
+    st.i[I_IS_CAV, v] = int(is_cav)
+    st.i[I_STATUS, v] = ACTIVE
+    st.i[I_AGENT, v] = agent
+    st.f[F_S, v] = s
+    st.f[1, v] = e
+    st.f[F_V, v] = speed
+    st.f[F_V0, v] = 6.5
+    st.f[F_CRIT_GAP, v] = crit_gap
+    if stage == RING:
+        theta = s / geo.ring_radius[lane]
+        st.f[F_RING_EXIT_S, v] = ring_exit_arc_length(theta, geo.ring_radius[lane],
+                                                      geo.diverge_theta[arm_out, lane])
+    update_pose(st.f, st.i, geo.seg, v)
+
+
+__all__ = ["np", "place", "seg_id"]

@@ -1,0 +1,189 @@
+import hashlib
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import place
+
+from roundabout_env.dynamics import Controls, step
+from roundabout_env.geometry import (
+    ENTRY_ARC,
+    ENTRY_LINE,
+    EXIT_LINE,
+    RING,
+    SEG_LEN,
+    seg_id,
+)
+from roundabout_env.scenarios import initial_state, make_params
+from roundabout_env.state import (
+    COLLIDED,
+    EXITED,
+    F_E,
+    F_EXIT_TIME,
+    F_PHI,
+    F_S,
+    F_V,
+    F_X,
+    F_Y,
+    I_COMMITTED,
+    I_LANE,
+    I_LC_RESULT,
+    I_PARTNER,
+    I_STAGE,
+    I_STATUS,
+    OFFROAD,
+    WorldState,
+)
+
+DT = 0.2
+
+
+def _controls(n, accel=0.0, yaw=0.0, lc=0, keep=False):
+    c = Controls.idle(n)
+    c.accel[:] = accel
+    c.yaw_rate[:] = yaw
+    c.lane_change[:] = lc
+    c.lane_keep[:] = keep
+    return c
+
+
+def _one(params, **kw):
+    st = WorldState.empty(1)
+    place(st, 0, params, is_cav=True, agent=0, **kw)
+    return st
+
+
+def test_ring_kinematics_match_the_paper(params):
+    st = _one(params, stage=RING, arm_in=0, arm_out=2, lane=1, s=24.0 * 1.0, speed=5.0)
+    out = step(st, _controls(1), params, np.random.default_rng(0))
+    assert math.isclose(out.f[F_S, 0] / 24.0, 1.0 + 5.0 * DT / 24.0)
+    r, theta = out.polar()
+    assert math.isclose(r[0], 24.0) and math.isclose(theta[0], 1.0 + 5.0 * DT / 24.0)
+    # With a heading and an offset: dr = v sin(phi) dt (radial erratum fixed),
+    # dtheta = v cos(phi) / r dt.
+    st.f[F_PHI, 0] = 0.1
+    st.f[F_E, 0] = 1.0
+    out = step(st, _controls(1), params, np.random.default_rng(0))
+    r, theta = out.polar()
+    assert math.isclose(r[0], 25.0 + 5.0 * math.sin(0.1) * DT, rel_tol=1e-12)
+    assert math.isclose(out.f[F_S, 0] / 24.0, 1.0 + 5.0 * math.cos(0.1) / 25.0 * DT,
+                        rel_tol=1e-12)
+    assert math.isclose(out.f[F_PHI, 0], 0.1)
+
+
+def test_control_inputs_and_saturation(params):
+    st = _one(params, stage=RING, arm_in=0, arm_out=2, lane=1, s=30.0, speed=9.8)
+    out = step(st, _controls(1, accel=3.0, yaw=0.5), params, np.random.default_rng(0))
+    assert out.f[F_V, 0] == 10.0  # sat at v_max
+    assert math.isclose(out.f[F_PHI, 0], 0.5 * DT)
+    st.f[F_V, 0] = 0.2
+    out = step(st, _controls(1, accel=-3.0), params, np.random.default_rng(0))
+    assert out.f[F_V, 0] == 0.0
+
+
+def test_step_is_pure(params):
+    st = initial_state(params, np.random.default_rng(3))
+    before = st.copy()
+    step(st, _controls(st.n, accel=1.0, keep=True), params, np.random.default_rng(0))
+    assert st == before
+
+
+def test_lane_change_granted_moves_lane_not_vehicle(params):
+    st = _one(params, stage=RING, arm_in=0, arm_out=2, lane=0, s=20.0 * 1.0, speed=5.0)
+    out = step(st, _controls(1, lc=1, keep=True), params, np.random.default_rng(0))
+    assert out.i[I_LC_RESULT, 0] == 1 and out.i[I_LANE, 0] == 1
+    # e jumped by -4 m at the start of the step: the centre is still near r = 20.
+    r, _ = out.polar()
+    assert math.isclose(r[0], 20.0, abs_tol=1e-9)
+    assert math.isclose(out.f[F_E, 0], -4.0, abs_tol=1e-9)
+    # The lane keeper then steers outward: relative heading turns right (positive).
+    out2 = step(out, _controls(1, keep=True), params, np.random.default_rng(0))
+    assert out2.f[F_PHI, 0] > 0.0
+
+
+def test_lane_change_refused_by_gap_condition(params):
+    st = WorldState.empty(2)
+    place(st, 0, params, stage=RING, arm_in=0, arm_out=2, lane=0, s=20.0 * 1.0, speed=5.0,
+          is_cav=True, agent=0)
+    place(st, 1, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=24.0 * (1.0 + 5.0 / 24),
+          speed=5.0, is_cav=True, agent=1)  # 5 m ahead in the target lane
+    out = step(st, _controls(2, lc=np.array([1, 0]), keep=True), params,
+               np.random.default_rng(0))
+    assert out.i[I_LC_RESULT, 0] == -1 and out.i[I_LANE, 0] == 0
+    # Off the ring there is no target lane: refused too.
+    st1 = _one(params, stage=ENTRY_LINE, arm_in=0, arm_out=2, lane=0, s=10.0, speed=5.0)
+    assert step(st1, _controls(1, lc=1), params, np.random.default_rng(0)).i[I_LC_RESULT, 0] == -1
+    st1 = _one(params, stage=RING, arm_in=0, arm_out=2, lane=0, s=20.0, speed=5.0)
+    assert step(st1, _controls(1, lc=-1), params, np.random.default_rng(0)).i[I_LC_RESULT, 0] == -1
+
+
+def test_collision_removes_and_flags_both(params):
+    st = WorldState.empty(2)
+    place(st, 0, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=30.0, speed=8.0,
+          is_cav=True, agent=0)
+    place(st, 1, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=35.0, speed=0.0,
+          is_cav=True, agent=1)
+    out = step(st, _controls(2), params, np.random.default_rng(0))
+    assert list(out.i[I_STATUS]) == [COLLIDED, COLLIDED]
+    assert list(out.i[I_PARTNER]) == [1, 0]
+    assert np.allclose(out.f[F_EXIT_TIME], DT)
+
+
+def test_offroad_into_the_island(params):
+    st = _one(params, stage=RING, arm_in=0, arm_out=2, lane=0, s=10.0, speed=8.0, e=-0.9)
+    st.f[F_PHI, 0] = -0.6  # pointing left, i.e. inward
+    out = step(st, _controls(1), params, np.random.default_rng(0))
+    assert out.i[I_STATUS, 0] == OFFROAD
+
+
+def test_segment_transitions_and_exit(params):
+    geo = params.geometry
+    el = seg_id(ENTRY_LINE, 1, 0)
+    st = _one(params, stage=ENTRY_LINE, arm_in=1, arm_out=3, lane=0,
+              s=geo.seg[el, SEG_LEN] - 0.5, speed=5.0)
+    out = step(st, _controls(1), params, np.random.default_rng(0))
+    assert out.i[I_STAGE, 0] == ENTRY_ARC and out.i[I_COMMITTED, 0] == 1
+    assert math.isclose(out.f[F_S, 0], 0.5)
+    xl = seg_id(EXIT_LINE, 3, 0)
+    st = _one(params, stage=EXIT_LINE, arm_in=1, arm_out=3, lane=0,
+              s=geo.seg[xl, SEG_LEN] - 0.5, speed=5.0)
+    out = step(st, _controls(1), params, np.random.default_rng(0))
+    assert out.i[I_STATUS, 0] == EXITED and out.f[F_EXIT_TIME, 0] == pytest.approx(DT)
+
+
+def _trajectory_digest(scenario: str, seed: int, n_steps: int) -> str:
+    params = make_params(scenario)
+    rng = np.random.default_rng(seed)
+    st = initial_state(params, rng)
+    c = _controls(st.n, accel=0.5, keep=True)
+    h = hashlib.sha256()
+    for _ in range(n_steps):
+        st = step(st, c, params, rng)
+        h.update(st.f.tobytes())
+        h.update(st.i.tobytes())
+    return h.hexdigest()
+
+
+def test_same_seed_bit_identical_also_across_processes():
+    here = _trajectory_digest("case2", 7, 150)
+    assert here == _trajectory_digest("case2", 7, 150)
+    assert here != _trajectory_digest("case2", 8, 150)
+    code = ("import sys; sys.path.insert(0, 'tests'); from test_dynamics import "
+            "_trajectory_digest as d; print(d('case2', 7, 150))")
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           check=True).stdout.strip()
+    assert other == here
+
+
+def test_noise_none_draws_nothing(params):
+    st = initial_state(params, np.random.default_rng(0))
+    rng = np.random.default_rng(5)
+    state_before = rng.bit_generator.state
+    step(st, _controls(st.n, keep=True), params, rng)
+    assert rng.bit_generator.state == state_before
+    noisy = make_params("case2")
+    step(st, _controls(st.n, keep=True), noisy, rng)
+    assert rng.bit_generator.state != state_before
+    assert F_X < F_Y

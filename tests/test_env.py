@@ -1,0 +1,159 @@
+import math
+import warnings
+
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import roundabout_env
+from roundabout_env.actions import N_DISCRETE
+from roundabout_env.observations import N_EGO, N_NB
+
+SCENARIOS = ["case1", "case2", "demand"]
+ACTION_TYPES = ["discrete", "continuous"]
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("action_type", ACTION_TYPES)
+def test_pettingzoo_api_and_seed(scenario, action_type):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the API test reports problems as warnings
+        parallel_api_test(roundabout_env.parallel_env(scenario, action_type=action_type),
+                          num_cycles=1000)
+        parallel_seed_test(lambda: roundabout_env.parallel_env(scenario,
+                                                               action_type=action_type))
+
+
+def test_hdv_only_is_refused():
+    with pytest.raises(ValueError, match="no CAV"):
+        roundabout_env.parallel_env("hdv_only")
+
+
+def test_bad_constructor_arguments():
+    with pytest.raises(ValueError, match="action_type"):
+        roundabout_env.parallel_env("case2", action_type="joystick")
+    with pytest.raises(ValueError, match="render_mode"):
+        roundabout_env.parallel_env("case2", render_mode="ascii")
+    with pytest.raises(ValueError, match="n_neighbours"):
+        roundabout_env.parallel_env("case2", n_neighbours=3)
+
+
+def _env(action_type="discrete"):
+    env = roundabout_env.parallel_env("case2", action_type=action_type)
+    env.reset(seed=4)
+    return env
+
+
+def _rejected(env, actions, exc, match):
+    before = env.world.copy()
+    agents = list(env.agents)
+    with pytest.raises(exc, match=match):
+        env.step(actions)
+    assert env.world == before and env.agents == agents
+
+
+@pytest.mark.parametrize("bad, match", [
+    (15, "integer in \\[0, 15\\)"), (-1, "integer"), (2.0, "integer"), (True, "integer"),
+    ("3", "integer"), (np.array([1, 2]), "integer"),
+])
+def test_bad_discrete_actions(bad, match):
+    env = _env()
+    actions = dict.fromkeys(env.agents, 7)
+    actions["cav_1"] = bad
+    _rejected(env, actions, ValueError, f"cav_1.*{match}|{match}.*cav_1")
+
+
+@pytest.mark.parametrize("bad, match", [
+    (np.array([0.0, 0.0]), "shape \\(3,\\)"), (np.array([np.nan, 0, 0]), "NaN or inf"),
+    (np.array([np.inf, 0, 0]), "NaN or inf"), (np.array([3.5, 0, 0]), "outside"),
+    (np.array([0, -1.2, 0]), "outside"), (np.array(["a", "b", "c"]), "real array"),
+])
+def test_bad_continuous_actions(bad, match):
+    env = _env("continuous")
+    actions = {a: np.zeros(3, dtype=np.float32) for a in env.agents}
+    actions["cav_2"] = bad
+    _rejected(env, actions, ValueError, match)
+
+
+def test_unknown_missing_and_dead_agents():
+    env = _env()
+    actions = dict.fromkeys(env.agents, 7)
+    _rejected(env, {**actions, "cav_9": 7}, KeyError, "cav_9")
+    missing = dict(actions)
+    del missing["cav_0"]
+    _rejected(env, missing, ValueError, "missing actions.*cav_0")
+    # Drive until some agent is done, then act for it.
+    rng = np.random.default_rng(0)
+    done = None
+    while done is None:
+        live = list(env.agents)
+        _, _, term, trunc, _ = env.step({a: int(rng.integers(15)) for a in live})
+        done = next((a for a in live if term[a] or trunc[a]), None)
+    if env.agents:
+        _rejected(env, {**dict.fromkeys(env.agents, 7), done: 7}, ValueError,
+                  f"{done}.*not live")
+    # The env steps on normally after rejected calls.
+    if env.agents:
+        env.step(dict.fromkeys(env.agents, 7))
+
+
+def test_observations_infos_and_masks():
+    env = _env()
+    obs, infos = env.reset(seed=11)
+    space = env.observation_space("cav_0")
+    assert space.shape == (N_EGO + 6 * N_NB,)
+    for a in env.agents:
+        assert space.contains(obs[a])
+        info = infos[a]
+        assert info["action_mask"].shape == (N_DISCRETE,)
+        assert info["action_mask"].dtype == np.int8
+        # Every CAV starts on an entry lane: no lane change is possible there.
+        assert info["action_mask"].tolist() == [0] * 5 + [1] * 5 + [0] * 5
+        assert info["stage"] == "entry_line" and info["status"] == "active"
+        assert math.isclose(obs[a][3], info["speed"] / 10.0, rel_tol=1e-6)
+    state = env.state()
+    assert env.state_space.contains(state)
+
+
+def test_snapshot_is_immutable_and_detached():
+    env = _env()
+    snap = env.snapshot()
+    with pytest.raises(ValueError):
+        snap.state.f[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        snap.agent_slots[0] = 3
+    before = snap.state.copy()
+    env.step(dict.fromkeys(env.agents, 9))
+    assert snap.state == before
+    assert snap.slot("cav_0") == int(env.snapshot().agent_slots[0])
+    assert snap.params is env.params and snap.agents == tuple(env.agents)
+
+
+def test_truncation_at_time_limit():
+    env = roundabout_env.parallel_env("case2", time_limit=2.0)
+    env.reset(seed=0)
+    trunc = {}
+    for _ in range(10):
+        live = list(env.agents)
+        _, _, term, trunc, _ = env.step(dict.fromkeys(live, 2))  # brake: nobody exits
+        if not env.agents:
+            break
+    assert not env.agents
+    assert env.world.t == pytest.approx(2.0)
+    assert all(trunc[a] or term[a] for a in trunc)
+
+
+def test_demand_agents_appear_over_time():
+    env = roundabout_env.parallel_env("demand", flow=400.0, cav_share=0.5,
+                                      demand_duration=60.0, time_limit=90.0)
+    env.reset(seed=2)
+    seen = set(env.agents)
+    assert len(env.possible_agents) == round(0.5 * 4 * 400 * 60 / 3600)
+    from baselines.idm import IdmPlanner
+
+    planner = IdmPlanner()
+    obs = None
+    while env.agents:
+        obs, *_ = env.step(planner.act(obs, env.snapshot()))
+        seen |= set(env.agents)
+    assert seen == set(env.possible_agents)
