@@ -281,6 +281,106 @@ class RewardConfig:
                       "offroad_penalty", "exit_bonus")
 
 
+UNCERTAINTY_MODELS = ("lane_specific", "lane_agnostic", "deterministic")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Hierarchical safety assessment (paper Sec. III-B, Table II); see ``safety.py``.
+
+    The paper gives the structure and the thresholds; the weights, ``beta``s, ``kappa_v`` and
+    ``sigma``s are this project's documented choices. ``M_lane`` and the exit amplification
+    ``(xi, sigma_exit)`` are shared with the HDV noise model (:class:`HdvConfig`).
+    """
+
+    d_min: float = 2.0
+    """Minimum base safe distance ``d_min`` [m]."""
+    kappa_v: float = 0.5
+    """Velocity scaling ``kappa_v`` of the base safe distance [s]."""
+    beta_v: float = 0.5
+    """Weight of the velocity adjustment ``alpha_v`` [-]."""
+    beta_phi: float = 0.5
+    """Weight of the heading adjustment ``alpha_phi`` [-]."""
+    beta_l: float = 0.3
+    """Weight of the lane-difference adjustment ``alpha_l`` [-]."""
+    v_ref: float = 6.0
+    """Reference speed normalising ``alpha_v`` [m/s]."""
+    zone_radius: float = 8.0
+    """A vehicle is in a conflict zone ``Omega`` within this distance of a merge or crossing
+    point [m]."""
+    w1_cc: float = 0.5
+    """C2C weight of ``r_inst`` [-]."""
+    w2_cc: float = 0.5
+    """C2C weight of ``R_T`` [-]."""
+    w1_ch: float = 0.4
+    """C2H weight of ``r_inst`` [-]."""
+    w2_ch: float = 0.3
+    """C2H weight of ``R_T`` [-]."""
+    w3_ch: float = 0.3
+    """C2H weight of ``C_ih`` [-]."""
+    q_th_cc: float = 0.8
+    """C2C threshold ``Q_th_cc`` (paper) [-]."""
+    q_th_ch: float = 0.6
+    """C2H threshold ``Q_th_ch`` (paper) [-]."""
+    beta_c2b: float = 1.0
+    """Scale ``beta`` of the C2B penalty ``phi_c2b`` [-]."""
+    c2b_min: float = 0.3
+    """C2B distance at or under which ``phi_c2b = -inf`` and the node is unsafe [m]. The paper
+    uses ``d_min`` here too, but a 1.8 m wide car centred in a 4 m lane has its corners
+    1.0-1.1 m from the edge, so ``d_min = 2 m`` would flag every car in its lane."""
+    c2b_safe: float = 0.9
+    """C2B distance above which ``phi_c2b`` is 0 (the ``d_safe`` of eq. dc2b) [m]."""
+    horizon: int = 8
+    """Prediction horizon ``T`` of ``R_T`` and ``C_ih`` [steps of dt]."""
+    sigma_r: float = 0.12
+    """``sigma_r`` of ``Sigma_base`` [m/sqrt(s)]."""
+    sigma_theta: float = 0.006
+    """``sigma_theta`` of ``Sigma_base`` [rad/sqrt(s)]."""
+    sigma_v: float = 0.3
+    """``sigma_v`` of ``Sigma_base`` [m/s]."""
+    sigma_phi: float = 0.05
+    """``sigma_phi`` of ``Sigma_base`` [rad]."""
+    sigma_l: float = 0.1
+    """``sigma_l`` of ``Sigma_base`` [-]."""
+    eps_r: float = 0.03
+    """``epsilon_r`` of ``Sigma_base`` [m/s]."""
+    eps_theta: float = 0.002
+    """``epsilon_theta`` of ``Sigma_base`` [rad/s]."""
+    rho_rv: float = 0.3
+    """Correlation ``rho_rv`` of ``Sigma_base`` [-]."""
+    rho_theta_phi: float = 0.3
+    """Correlation ``rho_theta_phi`` of ``Sigma_base`` [-]."""
+    exit_amplification: tuple[float, ...] = (1.0, 0.5, 0.5, 1.0, 1.0)
+    """Diagonal of ``J_k`` over ``(r, theta, v, phi, l)`` [-]."""
+    uncertainty_model: str = "lane_specific"
+    """``"lane_specific"``, ``"lane_agnostic"`` (mean multipliers) or ``"deterministic"``
+    (nominal IDM prediction, zero covariance)."""
+    ch_samples: int = 64
+    """Monte Carlo samples per C2H pair and step for ``C_ih``, if sampled [-]."""
+
+    def __post_init__(self) -> None:
+        _positive(self, "d_min", "v_ref", "zone_radius", "q_th_cc", "q_th_ch", "c2b_min",
+                  "c2b_safe",
+                  "sigma_r", "sigma_theta", "sigma_v", "sigma_phi", "sigma_l")
+        _non_negative(self, "kappa_v", "beta_v", "beta_phi", "beta_l", "w1_cc", "w2_cc",
+                      "w1_ch", "w2_ch", "w3_ch", "beta_c2b", "eps_r", "eps_theta")
+        for name in ("horizon", "ch_samples"):
+            value = getattr(self, name)
+            _require(isinstance(value, int) and not isinstance(value, bool) and value >= 1,
+                     name, value, "an integer >= 1")
+        for name in ("rho_rv", "rho_theta_phi"):
+            value = getattr(self, name)
+            _require(isinstance(value, (int, float)) and -1 <= value <= 1, name, value,
+                     "a correlation in [-1, 1]")
+        _require(len(self.exit_amplification) == 5 and all(
+            isinstance(x, (int, float)) and x >= 0 for x in self.exit_amplification),
+            "exit_amplification", self.exit_amplification, "5 non-negative numbers")
+        _require(self.uncertainty_model in UNCERTAINTY_MODELS, "uncertainty_model",
+                 self.uncertainty_model, f"one of {UNCERTAINTY_MODELS}")
+        _require(self.c2b_safe > self.c2b_min, "c2b_safe", self.c2b_safe,
+                 f"> c2b_min = {self.c2b_min}")
+
+
 @dataclass(frozen=True)
 class Params:
     """Everything that defines a world, grouped by concern."""
@@ -292,6 +392,7 @@ class Params:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
 
     @cached_property
     def kernel(self) -> np.ndarray:
@@ -312,9 +413,16 @@ class Params:
 
 
 def _field_owner() -> dict[str, str]:
+    """Map every config field name to its group.
+
+    Names are unique across groups, so flat overrides are unambiguous.
+    """
     owners: dict[str, str] = {}
     for group in fields(Params):
         for f in fields(group.default_factory()):  # type: ignore[misc]
+            if f.name in owners:
+                raise RuntimeError(f"config field {f.name!r} is in both {owners[f.name]} and "
+                                   f"{group.name}: flat overrides would be ambiguous")
             owners[f.name] = group.name
     return owners
 

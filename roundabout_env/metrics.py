@@ -52,8 +52,8 @@ class PetEvent:
 
     Attributes:
         first: slot of the vehicle that occupied the conflict position first.
-        second: slot of the vehicle that arrived there afterwards (for a collision the two
-            slots in increasing order).
+        second: slot of the vehicle that arrived there afterwards (for a collision read
+            from the log, the two slots in increasing order).
         pet: post-encroachment time [s], 0 for a collision.
         time: time at which ``second`` arrived at the minimising position [s] (for a
             collision: the first time the footprints overlapped there).
@@ -169,16 +169,16 @@ def _substep_poses(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
     heading is interpolated along the shorter arc.
 
     Returns:
-        ``(ts [G], xs [G, V], ys [G, V], psis [G, V], pres [G, V], rec [G])`` where ``rec``
+        ``(ts [G], xs [V, G], ys [V, G], psis [V, G], pres [V, G], rec [G])`` where ``rec``
         is the record nearest to each substep (the one whose attributes it uses).
     """
     n_t, n_v = x.shape
     n_g = (n_t - 1) * n_sub + 1
     ts = np.empty(n_g)
-    xs = np.zeros((n_g, n_v))
-    ys = np.zeros((n_g, n_v))
-    psis = np.zeros((n_g, n_v))
-    pres = np.zeros((n_g, n_v), dtype=np.bool_)
+    xs = np.zeros((n_v, n_g))
+    ys = np.zeros((n_v, n_g))
+    psis = np.zeros((n_v, n_g))
+    pres = np.zeros((n_v, n_g), dtype=np.bool_)
     rec = np.empty(n_g, dtype=np.int64)
     for g in range(n_g):
         k = g // n_sub
@@ -189,10 +189,10 @@ def _substep_poses(t: np.ndarray, x: np.ndarray, y: np.ndarray, psi: np.ndarray,
         rec[g] = k1 if 2 * j >= n_sub else k
         for v in range(n_v):
             if present[k, v] and (j == 0 or present[k1, v]):
-                pres[g, v] = True
-                xs[g, v] = x[k, v] + f * (x[k1, v] - x[k, v])
-                ys[g, v] = y[k, v] + f * (y[k1, v] - y[k, v])
-                psis[g, v] = psi[k, v] + f * wrap_pi(psi[k1, v] - psi[k, v])
+                pres[v, g] = True
+                xs[v, g] = x[k, v] + f * (x[k1, v] - x[k, v])
+                ys[v, g] = y[k, v] + f * (y[k1, v] - y[k, v])
+                psis[v, g] = psi[k, v] + f * wrap_pi(psi[k1, v] - psi[k, v])
     return ts, xs, ys, psis, pres, rec
 
 
@@ -280,14 +280,14 @@ def _crossing_time(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, cs: np.ndarra
     interpolated linearly between the two; it is inside once both lie within the half
     extents ``hl, hw``: exact for a translating footprint [s].
     """
-    dxo = px - xs[g_out, v]
-    dyo = py - ys[g_out, v]
-    dxi = px - xs[g_in, v]
-    dyi = py - ys[g_in, v]
-    co = cs[g_out, v]
-    so = sn[g_out, v]
-    ci = cs[g_in, v]
-    si = sn[g_in, v]
+    dxo = px - xs[v, g_out]
+    dyo = py - ys[v, g_out]
+    dxi = px - xs[v, g_in]
+    dyi = py - ys[v, g_in]
+    co = cs[v, g_out]
+    so = sn[v, g_out]
+    ci = cs[v, g_in]
+    si = sn[v, g_in]
     frac = max(_side_fraction(dxo * co + dyo * so, dxi * ci + dyi * si, hl),
                _side_fraction(-dxo * so + dyo * co, -dxi * si + dyi * ci, hw))
     return ts[g_out] + frac * (ts[g_in] - ts[g_out])
@@ -324,10 +324,8 @@ def _row_span(yc: float, x: float, y: float, c: float, s: float, hl: float,
 
 @njit(cache=True)
 def _grow(a: np.ndarray) -> np.ndarray:
-    """A copy of ``a`` (1-D or 2-D) with twice the rows."""
-    out = np.empty((2 * a.shape[0],) + a.shape[1:], dtype=a.dtype)
-    out[:a.shape[0]] = a
-    return out
+    """A copy of ``a`` with twice the rows (the new ones uninitialised)."""
+    return np.concatenate((a, np.empty_like(a)))
 
 
 @njit(cache=True)
@@ -343,13 +341,13 @@ def _rasterise(v: int, xs: np.ndarray, ys: np.ndarray, cs: np.ndarray, sn: np.nd
     """
     tag = v + 1
     n_vis = 0
-    for g in range(xs.shape[0]):
-        if not pres[g, v]:
+    for g in range(xs.shape[1]):
+        if not pres[v, g]:
             continue
-        x = xs[g, v]
-        y = ys[g, v]
-        c = cs[g, v]
-        s = sn[g, v]
+        x = xs[v, g]
+        y = ys[v, g]
+        c = cs[v, g]
+        s = sn[v, g]
         ext = hl * abs(s) + hw * abs(c)
         iy0 = max(0, math.ceil((y - ext - y0) / cell - 0.5))
         iy1 = min(ny - 1, math.floor((y + ext - y0) / cell - 0.5))
@@ -374,7 +372,7 @@ def _rasterise(v: int, xs: np.ndarray, ys: np.ndarray, cs: np.ndarray, sn: np.nd
 
 @njit(cache=True)
 def _in_pair(s: int, a: int, b: int) -> bool:
-    return s == a or s == b
+    return s in (a, b)
 
 
 @njit(cache=True)
@@ -419,7 +417,7 @@ def _area_minima(key: np.ndarray, cell: np.ndarray, pet: np.ndarray, when: np.nd
     each area contributes the candidate with the least ``(pet, when)``.
     """
     n = key.shape[0]
-    nbx = nx // block + 1
+    nbx = nx // block + 2  # one spare block column: the +1 neighbour never wraps
     bkey = (cell // nx // block) * nbx + (cell % nx) // block
     order = np.argsort(key * (bkey.max() + 1 if n else 1) + bkey)
     best = np.empty(n, dtype=np.int64)
@@ -473,7 +471,7 @@ def _emit(v: int, q0: int, visited: np.ndarray, n_vis: int, grid: np.ndarray,
     Returns:
         ``(next q, n_occ, n_cand)``.
     """
-    n_g, n_v = xs.shape
+    n_v, n_g = xs.shape
     for q in range(q0, n_vis):
         if n_cand + n_v > cand.shape[0]:
             return q, n_occ, n_cand
@@ -485,10 +483,10 @@ def _emit(v: int, q0: int, visited: np.ndarray, n_vis: int, grid: np.ndarray,
         gi = grid[ci, _G_FIRST]
         go = grid[ci, _G_LAST]
         tin = ts[gi]
-        if gi > 0 and pres[gi - 1, v]:
+        if gi > 0 and pres[v, gi - 1]:
             tin = _crossing_time(ts, xs, ys, cs, sn, v, gi - 1, gi, px, py, hl, hw)
         tout = ts[go]
-        if go + 1 < n_g and pres[go + 1, v]:
+        if go + 1 < n_g and pres[v, go + 1]:
             tout = _crossing_time(ts, xs, ys, cs, sn, v, go + 1, go, px, py, hl, hw)
         k_in = rec[gi]
         k_out = rec[go]
@@ -546,7 +544,7 @@ def _pet_kernel(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, psis: np.ndarray
     ``nx x ny`` cells from ``(x0, y0)``. Returns the event columns
     ``(first, second, pet, time, x, y, kind)``.
     """
-    n_v = xs.shape[1]
+    n_v = xs.shape[0]
     hl = 0.5 * length
     hw = 0.5 * width
     ntx = (nx + _TILE - 1) >> _TILE_BITS
@@ -583,7 +581,7 @@ def _pet_kernel(ts: np.ndarray, xs: np.ndarray, ys: np.ndarray, psis: np.ndarray
             cand[best, 4])
 
 
-def pet_events(log: EpisodeLog, cell: float = 0.1, substeps: int = 4, lc_window: float = 3.0,
+def pet_events(log: EpisodeLog, cell: float = 0.2, substeps: int = 4, lc_window: float = 3.0,
                max_pet: float = 5.0, merge_angle: float = math.radians(30.0),
                join: float = 1.0) -> list[PetEvent]:
     """Post-encroachment-time conflicts of every vehicle pair (FHWA SSAM definition).
@@ -624,12 +622,13 @@ def pet_events(log: EpisodeLog, cell: float = 0.1, substeps: int = 4, lc_window:
     event, the collision (``pet = 0``, at the collision record, position midway between
     the two centres), whatever their movements; their cells are not analysed.
 
-    Resolution. Times are exact up to the linearisation of the motion between substeps
-    (well under 0.01 s for the simulator's speeds and turn rates at the defaults). The
-    minimum is taken over cell centres, which lie inside the true conflict area, so the
-    PET is never underestimated and is overestimated by at most about
-    ``cell * (1 / v_first + 1 / v_second)`` (0.025 s at 8 m/s with the default 0.1 m
-    cell); more in an area shaped like a very thin wedge (shallow merges), where the PET
+    Resolution. Entry and exit times are exact for a translating footprint and otherwise
+    limited by the linearisation of the motion between substeps (below 0.01 s on simulator
+    episodes at the defaults). The minimum is taken over cell centres, which lie inside
+    the true conflict area, so the PET is never underestimated and is overestimated by at
+    most about ``cell * (1 / v_first + 1 / v_second)`` (0.05 s at 8 m/s with the default
+    0.2 m cell; 0.01 to 0.025 s against a 0.05 m, 8-substep reference on simulator
+    episodes), more in an area shaped like a thin wedge (shallow merges), where the PET
     varies slowly along the wedge. Segment attributes come from the nearest record, so the
     boundary of a conflict area is known to about ``v * dt / 2`` along the path.
 
@@ -648,10 +647,11 @@ def pet_events(log: EpisodeLog, cell: float = 0.1, substeps: int = 4, lc_window:
         time.
     """
     present = present_mask(log)
-    t = log.t.astype(np.float64)
-    ts, xs, ys, psis, pres, rec = _substep_poses(t, log.x, log.y, log.psi, present, substeps)
+    times = log.t.astype(np.float64)
+    ts, xs, ys, psis, pres, rec = _substep_poses(times, log.x, log.y, log.psi, present,
+                                                 substeps)
     seg = log.seg.astype(np.int64)
-    prev_seg, last_lc = _segment_history(t, seg, log.lc.astype(np.int64), present)
+    prev_seg, last_lc = _segment_history(times, seg, log.lc.astype(np.int64), present)
     pairs = collision_pairs(log)
     skip = np.zeros((log.n_vehicles, log.n_vehicles), dtype=np.bool_)
     for a, b, _ in pairs:
@@ -671,7 +671,7 @@ def pet_events(log: EpisodeLog, cell: float = 0.1, substeps: int = 4, lc_window:
                            grid, x0, y0, nx, ny, cell, log.length, log.width, lc_window,
                            max_pet, merge_angle, max(1, round(join / cell)))
         events += [PetEvent(int(f), int(s), float(p), float(t), float(x), float(y),
-                            PET_KINDS[int(k)]) for f, s, p, t, x, y, k in zip(*cols)]
+                            PET_KINDS[int(k)]) for f, s, p, t, x, y, k in zip(*cols, strict=True)]
     return sorted(events, key=lambda e: (e.time, e.first, e.second))
 
 
@@ -722,6 +722,34 @@ def min_distance(log: EpisodeLog) -> tuple[float, np.ndarray]:
     return float(per.min()) if per.size else math.inf, per
 
 
+@njit(cache=True)
+def _ttc_kernel(x: np.ndarray, y: np.ndarray, psi: np.ndarray, v: np.ndarray,
+                present: np.ndarray, length: float, width: float,
+                max_heading_diff: float) -> np.ndarray:
+    n_t, n_v = x.shape
+    best = np.full(n_v, np.inf)
+    for k in range(n_t):
+        for i in range(n_v):
+            if not present[k, i]:
+                continue
+            for j in range(n_v):
+                if j == i or not present[k, j]:
+                    continue
+                dpsi = wrap_pi(psi[k, j] - psi[k, i])
+                closing = (v[k, i] - v[k, j]) * math.cos(0.5 * dpsi)
+                if abs(dpsi) >= max_heading_diff or closing <= 0.0:
+                    continue
+                mean = psi[k, i] + 0.5 * dpsi
+                dx = x[k, j] - x[k, i]
+                dy = y[k, j] - y[k, i]
+                lon = dx * math.cos(mean) + dy * math.sin(mean)
+                lat = -dx * math.sin(mean) + dy * math.cos(mean)
+                if lon > 0.0 and abs(lat) < width:
+                    gap = max(math.hypot(dx, dy) - length, 0.0)
+                    best[i] = min(best[i], gap / closing)
+    return best
+
+
 def ttc(log: EpisodeLog, max_heading_diff: float = math.radians(30.0)) -> np.ndarray:
     """Least time-to-collision of each slot as a follower [s].
 
@@ -729,26 +757,14 @@ def ttc(log: EpisodeLog, max_heading_diff: float = math.radians(30.0)) -> np.nda
     headings differ by less than ``max_heading_diff`` and, in the frame of their mean
     heading (the chord direction for two vehicles on one circle, so ring lanes work too),
     ``j``'s centre is ahead of ``i``'s and laterally within one vehicle width. If the
-    follower is closing, ``(v_i - v_j) * cos(dpsi / 2) > 0``, then
+    follower is closing, ``closing = (v_i - v_j) * cos(dpsi / 2) > 0``, then
     ``ttc = max(d - length, 0) / closing`` with ``d`` the centre distance.
 
     Returns:
         ``[V]`` minimum over records and leaders, ``inf`` if the slot never closes in.
     """
-    present = present_mask(log)
-    dx = log.x[:, None, :] - log.x[:, :, None]  # [T, i, j]: x_j - x_i
-    dy = log.y[:, None, :] - log.y[:, :, None]
-    dpsi = (log.psi[:, None, :] - log.psi[:, :, None] + np.pi) % (2.0 * np.pi) - np.pi
-    mean = log.psi[:, :, None] + 0.5 * dpsi
-    lon = dx * np.cos(mean) + dy * np.sin(mean)
-    lat = -dx * np.sin(mean) + dy * np.cos(mean)
-    closing = (log.v[:, :, None] - log.v[:, None, :]) * np.cos(0.5 * dpsi)
-    pair = present[:, :, None] & present[:, None, :] & ~np.eye(log.n_vehicles, dtype=bool)
-    lead = pair & (np.abs(dpsi) < max_heading_diff) & (lon > 0.0) & (np.abs(lat) < log.width)
-    lead &= closing > 0.0
-    gap = np.maximum(np.hypot(dx, dy) - log.length, 0.0)
-    out = np.where(lead, gap / np.where(lead, closing, 1.0), np.inf)
-    return out.min(axis=(0, 2)) if out.size else np.full(log.n_vehicles, np.inf)
+    return _ttc_kernel(log.x, log.y, log.psi, log.v, present_mask(log), log.length,
+                       log.width, max_heading_diff)
 
 
 def _active_mean(values: np.ndarray, active: np.ndarray) -> np.ndarray:
