@@ -17,6 +17,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from roundabout_env.metrics import (
     PetEvent,
@@ -39,10 +41,13 @@ DT = 0.2
 L = 4.5
 W = 1.8
 CELL = inspect.signature(pet_events).parameters["cell"].default
+Arr = np.ndarray | float | None
+Run = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-def make_log(x, y, psi, *, v=None, e=None, seg=None, lc=None, status=None, partner=None,
-             is_cav=None) -> EpisodeLog:
+def make_log(x: np.ndarray, y: np.ndarray, psi: np.ndarray, *, v: Arr = None, e: Arr = None,
+             seg: Arr = None, lc: Arr = None, status: Arr = None, partner: Arr = None,
+             is_cav: Arr = None) -> EpisodeLog:
     """An EpisodeLog from ``[T, V]`` trajectories (dt 0.2 s, 4.5 m x 1.8 m footprints).
 
     Defaults: every slot active throughout, segment 1, no lane change, CAV flags all 0.
@@ -79,18 +84,19 @@ def make_log(x, y, psi, *, v=None, e=None, seg=None, lc=None, status=None, partn
         spawn_time=spawn, exit_time=leave, length=L, width=W, dt=DT, scenario="test")
 
 
-def straight(n_t: int, x0: float, y0: float, heading: float, speed: float):
+def straight(n_t: int, x0: float, y0: float, heading: float, speed: float) -> Run:
     """``[T]`` x, y, psi of a constant-velocity straight run."""
     s = speed * DT * np.arange(n_t)
     return x0 + s * math.cos(heading), y0 + s * math.sin(heading), np.full(n_t, heading)
 
 
-def stack(*runs):
+def stack(*runs: Run) -> Run:
     """``[T, V]`` x, y, psi from per-vehicle ``(x, y, psi)`` runs."""
     return tuple(np.stack([r[i] for r in runs], axis=1) for i in range(3))
 
 
-def crossing_log(va: float, vb: float, xb: float, order: tuple[int, int] = (0, 1)):
+def crossing_log(va: float, vb: float, xb: float,
+                 order: tuple[int, int] = (0, 1)) -> EpisodeLog:
     """A along y = 0 from x = -30 (segment 1), B along x = xb from y = -32 (segment 20)."""
     n_t = 60
     runs = [straight(n_t, -30.0, 0.0, 0.0, va), straight(n_t, xb, -32.0, 0.5 * math.pi, vb)]
@@ -100,7 +106,7 @@ def crossing_log(va: float, vb: float, xb: float, order: tuple[int, int] = (0, 1
 
 
 @pytest.mark.parametrize("order", [(0, 1), (1, 0)])
-def test_perpendicular_crossing_pet(order):
+def test_perpendicular_crossing_pet(order: tuple[int, int]) -> None:
     va, vb, xb = 8.0, 6.0, 0.037
     log = crossing_log(va, vb, xb, order)
     # The paths cross in the square |x - xb| <= W/2, |y| <= W/2. A's rear clears it at t1,
@@ -119,7 +125,59 @@ def test_perpendicular_crossing_pet(order):
     assert t2 - 1e-3 <= ev.time <= t2 + CELL / vb + 1e-3
 
 
-def merge_log(va: float, vb: float, theta: float, xa0: float, sb0: float, n_t: int = 60):
+def strip_crossing_pet(va: float, vb: float, theta: float, xb: float, db: float,
+                       xa0: float = -30.0) -> tuple[float, float]:
+    """Analytic PET of A (from ``(xa0, 0)`` along +x) then B (heading ``theta``, starting
+    ``db`` before the point ``(xb, 0)``) over the parallelogram where their strips of width
+    W cross, and the angle at the minimising vertex.
+
+    A leaves p at ``((p - a0) . uA + L/2) / vA`` and B reaches it at
+    ``((p - b0) . uB - L/2) / vB``; the difference is linear in p, so its minimum over the
+    parallelogram is at a vertex.
+    """
+    ua = np.array([1.0, 0.0])
+    ub = np.array([math.cos(theta), math.sin(theta)])
+    nb = np.array([-ub[1], ub[0]])
+    a0 = np.array([xa0, 0.0])
+    b0 = np.array([xb, 0.0]) - db * ub
+    best = (math.inf, 0.0)
+    for sa in (-1, 1):
+        for sb in (-1, 1):
+            # p . (0, 1) = sa W/2 and (p - (xb, 0)) . nb = sb W/2.
+            py = sa * W / 2
+            px = xb + (py * nb[1] - sb * W / 2) / -nb[0]
+            p = np.array([px, py])
+            pet = ((p - b0) @ ub - L / 2) / vb - ((p - a0) @ ua + L / 2) / va
+            angle = theta if sa * sb < 0 else math.pi - theta
+            best = min(best, (pet, angle))
+    return best
+
+
+@settings(max_examples=30, deadline=None)
+@given(va=st.floats(3.0, 10.0), vb=st.floats(3.0, 10.0),
+       theta=st.floats(math.radians(40), math.radians(140)), xb=st.floats(-1.0, 1.0),
+       lag=st.floats(0.0, 4.0))
+def test_crossing_pet_at_any_angle(va: float, vb: float, theta: float, xb: float,
+                                   lag: float) -> None:
+    # B is timed to reach the crossing about `lag` after A has cleared it.
+    db = vb * ((30.0 + xb + 2 * W + L) / va + lag)
+    pet, angle = strip_crossing_pet(va, vb, theta, xb, db)
+    assume(0.05 < pet < 4.5)
+    n_t = math.ceil(max(45.0 / va, (db + 15.0) / vb) / DT)
+    a = straight(n_t, -30.0, 0.0, 0.0, va)
+    b = straight(n_t, xb - db * math.cos(theta), -db * math.sin(theta), theta, vb)
+    log = make_log(*stack(a, b), seg=np.array([[1, 20]] * n_t))
+    events = pet_events(log)
+    assert [(e.first, e.second, e.kind) for e in events] == [(0, 1, "crossing")]
+    # A cell centre lies within r (1 + 1 / sin(angle / 2)) of the minimising vertex
+    # (r = CELL / sqrt(2), as in the merge test); the PET grows by at most
+    # 1 / va + 1 / vb per metre.
+    reach = CELL / math.sqrt(2) * (1 + 1 / math.sin(angle / 2))
+    assert pet - 1e-3 <= events[0].pet <= pet + reach * (1 / va + 1 / vb) + 1e-3
+
+
+def merge_log(va: float, vb: float, theta: float, xa0: float, sb0: float,
+              n_t: int = 60) -> EpisodeLog:
     """A on y = 0 (segment 1); B on the line through the origin at ``theta`` (segment 20)
     until its centre reaches the origin, then along y = 0 (segment 1)."""
     xa, ya, pa = straight(n_t, xa0, 0.0, 0.0, va)
@@ -133,7 +191,7 @@ def merge_log(va: float, vb: float, theta: float, xa0: float, sb0: float, n_t: i
                     seg=seg)
 
 
-def test_merge_behind_circulating_vehicle_pet():
+def test_merge_behind_circulating_vehicle_pet() -> None:
     va, vb, theta = 8.0, 6.0, math.radians(15.0)
     xa0, sb0 = -26.0, -30.0
     log = merge_log(va, vb, theta, xa0, sb0)
@@ -183,7 +241,7 @@ def lane_change_log(changer_ahead: bool, gap: float, v: float, k_lc: int = 10,
 
 
 @pytest.mark.parametrize("changer_ahead", [False, True])
-def test_lane_change_pet(changer_ahead):
+def test_lane_change_pet(changer_ahead: bool) -> None:
     v, gap = 8.0, 4.0
     log = lane_change_log(changer_ahead, gap, v)
     events = pet_events(log)
@@ -199,12 +257,12 @@ def test_lane_change_pet(changer_ahead):
     assert log.t[10] <= ev.time <= log.t[10] + 3.0 + 1.0
 
 
-def test_lane_change_outside_window_is_following():
+def test_lane_change_outside_window_is_following() -> None:
     log = lane_change_log(False, 4.0, 8.0)
     assert pet_events(log, lc_window=0.5) == []
 
 
-def test_lane_change_out_of_the_lane_is_no_conflict():
+def test_lane_change_out_of_the_lane_is_no_conflict() -> None:
     # Slot 1 leaves lane y = 0 towards y = 4 (segment 0) in front of slot 0: the follower
     # passes the cells the changer left, which is no conflict.
     v, n_t, k_lc = 8.0, 50, 10
@@ -221,7 +279,7 @@ def test_lane_change_out_of_the_lane_is_no_conflict():
     assert pet_events(log) == []
 
 
-def test_overlapping_footprints_give_collision():
+def test_overlapping_footprints_give_collision() -> None:
     log = crossing_log(8.0, 8.0, 0.0)
     (ev,) = pet_events(log)
     assert ev.pet == 0.0 and ev.kind == "collision"
@@ -232,7 +290,7 @@ def test_overlapping_footprints_give_collision():
     assert t0 - 1e-3 <= ev.time <= t0 + CELL / 8.0 + 1e-3
 
 
-def test_logged_collision_gives_one_collision_event():
+def test_logged_collision_gives_one_collision_event() -> None:
     n_t = 20
     xa, ya, pa = straight(n_t, -10.0, 0.0, 0.0, 5.0)
     xb, yb, pb = straight(n_t, 0.0, 0.0, 0.0, 0.0)
@@ -253,7 +311,7 @@ def test_logged_collision_gives_one_collision_event():
 
 
 @pytest.mark.parametrize("headway", [0.3, 0.8])
-def test_same_lane_following_is_no_conflict(headway):
+def test_same_lane_following_is_no_conflict(headway: float) -> None:
     v = 8.0
     n_t = 60
     a = straight(n_t, 0.0, 0.0, 0.0, v)
@@ -261,7 +319,7 @@ def test_same_lane_following_is_no_conflict(headway):
     assert pet_events(make_log(*stack(a, b))) == []
 
 
-def test_following_across_a_segment_junction_is_no_conflict():
+def test_following_across_a_segment_junction_is_no_conflict() -> None:
     v = 8.0
     n_t = 60
     a = straight(n_t, -20.0, 0.0, 0.0, v)
@@ -271,7 +329,7 @@ def test_following_across_a_segment_junction_is_no_conflict():
     assert pet_events(make_log(x, y, psi, seg=seg)) == []
 
 
-def test_leader_diverging_is_no_conflict():
+def test_leader_diverging_is_no_conflict() -> None:
     v = 8.0
     n_t = 60
     a = straight(n_t, -10.0, 0.0, 0.0, v)
@@ -288,7 +346,7 @@ def test_leader_diverging_is_no_conflict():
     assert pet_events(make_log(x, y, psi, seg=seg)) == []
 
 
-def test_violation_rate_counts():
+def test_violation_rate_counts() -> None:
     events = [PetEvent(0, 1, p, 0.0, 0.0, 0.0, "merge") for p in (0.0, 0.5, 1.0, 2.5)]
     viol = pet_violation_rate(events, threshold=1.0)
     assert (viol.violations, viol.events, viol.rate) == (2, 4, 0.5)
@@ -296,7 +354,7 @@ def test_violation_rate_counts():
     assert (empty.violations, empty.events) == (0, 0) and math.isnan(empty.rate)
 
 
-def test_collisions_by_pair_type():
+def test_collisions_by_pair_type() -> None:
     n_t = 5
     # Three pairs parked nose to tail, 4 m apart (overlapping by 0.5 m), far from each
     # other; each pair collides at record 2.
@@ -315,7 +373,7 @@ def test_collisions_by_pair_type():
                                     "cav_collision": False}
 
 
-def test_pile_up_pairs_recovered_from_overlap():
+def test_pile_up_pairs_recovered_from_overlap() -> None:
     n_t = 3
     # Three cars overlapping in a row: partner keeps only one partner per slot.
     x = np.array([[0.0, 4.0, 8.0]] * n_t)
@@ -328,7 +386,7 @@ def test_pile_up_pairs_recovered_from_overlap():
     assert collision_pairs(log) == [(0, 1, 1), (1, 2, 1)]
 
 
-def test_min_distance_parallel_vehicles():
+def test_min_distance_parallel_vehicles() -> None:
     n_t = 10
     a = straight(n_t, 0.0, 0.0, 0.0, 5.0)
     b = straight(n_t, 0.0, 3.0, 0.0, 5.0)
@@ -339,7 +397,7 @@ def test_min_distance_parallel_vehicles():
     assert per[2] > 50.0
 
 
-def test_min_distance_ignores_vehicles_not_on_the_road():
+def test_min_distance_ignores_vehicles_not_on_the_road() -> None:
     n_t = 4
     x = np.array([[0.0, 0.0]] * n_t)
     y = np.array([[0.0, 2.0]] * n_t)
@@ -350,7 +408,7 @@ def test_min_distance_ignores_vehicles_not_on_the_road():
     assert overall == pytest.approx(10.0 - W)
 
 
-def test_ttc_leader_follower():
+def test_ttc_leader_follower() -> None:
     n_t = 10
     a = straight(n_t, 20.0, 0.0, 0.0, 5.0)
     b = straight(n_t, 0.0, 0.0, 0.0, 8.0)
@@ -362,7 +420,7 @@ def test_ttc_leader_follower():
     assert out[0] == math.inf and out[2] == math.inf
 
 
-def test_trajectory_deviation_and_average_speed_over_active_records():
+def test_trajectory_deviation_and_average_speed_over_active_records() -> None:
     n_t = 5
     status = np.array([[WAITING, ACTIVE], [ACTIVE, ACTIVE], [ACTIVE, ACTIVE],
                        [ACTIVE, EXITED], [EXITED, EXITED]])
@@ -376,7 +434,7 @@ def test_trajectory_deviation_and_average_speed_over_active_records():
     assert average_speed(log) == pytest.approx([4.0, 5.0])
 
 
-def test_travel_time_and_completion():
+def test_travel_time_and_completion() -> None:
     n_t = 6
     status = np.array([[WAITING, ACTIVE, ACTIVE]] + [[ACTIVE, ACTIVE, ACTIVE]] * 3
                       + [[EXITED, ACTIVE, COLLIDED]] * 2)
@@ -388,7 +446,7 @@ def test_travel_time_and_completion():
     assert np.isnan(tt[1:]).all()
 
 
-def test_summarize_is_json_ready():
+def test_summarize_is_json_ready() -> None:
     va, vb = 8.0, 6.0
     n_t = 60
     a = straight(n_t, -30.0, 0.0, 0.0, va)
