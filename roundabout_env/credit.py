@@ -1,0 +1,180 @@
+"""Credit allocation over the CAVs of a step (paper Sec. III-D, with the DESIGN.md erratum).
+
+The players are the CAVs (HDVs are not players). Every method allocates the value of the
+grand coalition of a *pairwise game*: each player ``i`` has an individual value ``R_i`` (its
+cooperative reward) and each pair ``i < j`` an interaction term ``w_ij`` that counts only
+when both are in the coalition,
+
+``v(c) = sum_{i in c} R_i + sum_{i < j in c} w_ij``.
+
+Why not the printed value ``v(c) = sum_{j in c} R_j``: that game is additive, so its Shapley
+value is exactly ``phi_i = v({i}) = R_i`` for any weights. The printed global reward
+``sum_i phi_i R_i`` is then ``sum_i R_i^2``, which grows as the (mostly negative) rewards get
+more negative: it rewards risk. A value with interaction terms is not additive, the Shapley
+value then carries information beyond ``R_i`` (the share of the jointly caused outcome), and
+each CAV's credit is its ``phi_i``. For the pairwise game the Shapley value has the closed
+form ``phi_i = R_i + 1/2 sum_{j != i} w_ij`` (each pair's interaction split equally: the two
+orders in which ``i`` and ``j`` can join are equally likely). :func:`credit` computes it by
+exact enumeration over all ``2^N`` coalitions (:func:`pairwise_game_values` and
+:func:`shapley_from_values`, which work for any coalition value table), and the tests check
+the enumeration against the closed form.
+
+Methods (all efficient: the credits sum to the grand-coalition value ``v(N)``):
+
+* ``"shapley"`` (default): the exact Shapley value, by enumeration for ``N <=``
+  :data:`MAX_EXACT_PLAYERS`, by the closed form (exact for this game) beyond.
+* ``"equal"``: ``v(N) / N`` each.
+* ``"distance_weighted"``: ``v(N)`` split in shares inversely proportional to each CAV's
+  distance to the interaction (nearest conflict point or vehicle, see
+  :func:`roundabout_env.rewards.conflict_distances`): ``s_i = (1 / max(d_i, d_floor)) /
+  sum_k (1 / max(d_k, d_floor))``. The CAVs closest to the conflict carry most of the joint
+  outcome, good or bad.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+CREDIT_METHODS = ("shapley", "equal", "distance_weighted")
+MAX_EXACT_PLAYERS = 16
+"""Largest player count enumerated exactly (``2^16`` coalitions, about 1 ms)."""
+
+
+@njit(cache=True)
+def pairwise_game_values(rewards: np.ndarray, interactions: np.ndarray) -> np.ndarray:
+    """Value of every coalition of the pairwise game, indexed by bitmask.
+
+    ``v(c) = sum_{i in c} R_i + sum_{i < j in c} w_ij``; coalition ``c`` is the bitmask with
+    bit ``i`` set for each member ``i``. Built incrementally: ``v(c)`` is ``v`` of ``c``
+    without its lowest member ``b``, plus ``R_b`` and ``b``'s interactions with the rest.
+
+    Args:
+        rewards: ``[N]`` individual values ``R_i``.
+        interactions: ``[N, N]`` symmetric interaction terms ``w_ij`` (upper triangle read).
+
+    Returns:
+        ``[2^N]`` float64 coalition values, ``v(empty) = 0``.
+    """
+    n = rewards.shape[0]
+    values = np.zeros(1 << n)
+    for mask in range(1, 1 << n):
+        rest = mask & (mask - 1)
+        low = mask ^ rest
+        b = 0
+        while (low >> b) != 1:
+            b += 1
+        value = values[rest] + rewards[b]
+        for j in range(b + 1, n):
+            if (rest >> j) & 1:
+                value += interactions[b, j]
+        values[mask] = value
+    return values
+
+
+@njit(cache=True)
+def shapley_from_values(values: np.ndarray, n: int) -> np.ndarray:
+    """Exact Shapley value of an ``n``-player game given by its coalition value table.
+
+    ``phi_i = sum_{c not containing i} |c|! (n - 1 - |c|)! / n! * (v(c + i) - v(c))``, the
+    average marginal contribution of ``i`` over all join orders; ``O(2^n n)``.
+
+    Args:
+        values: ``[2^n]`` coalition values indexed by bitmask (any game, not only pairwise).
+        n: number of players.
+
+    Returns:
+        ``[n]`` float64 Shapley values.
+    """
+    size = 1 << n
+    weights = np.empty(max(n, 1))
+    weights[0] = 1.0 / max(n, 1)
+    for k in range(1, n):
+        weights[k] = weights[k - 1] * k / (n - k)
+    members = np.zeros(size, dtype=np.int64)
+    for mask in range(1, size):
+        members[mask] = members[mask >> 1] + (mask & 1)
+    phi = np.zeros(n)
+    for mask in range(size - 1):
+        wk = weights[members[mask]]
+        base = values[mask]
+        for i in range(n):
+            if not (mask >> i) & 1:
+                phi[i] += wk * (values[mask | (1 << i)] - base)
+    return phi
+
+
+def pairwise_shapley(rewards: np.ndarray, interactions: np.ndarray) -> np.ndarray:
+    """Closed-form Shapley value of the pairwise game: ``phi_i = R_i + 1/2 sum_j w_ij``.
+
+    Args:
+        rewards: ``[N]`` individual values.
+        interactions: ``[N, N]`` symmetric interaction terms, zero diagonal.
+
+    Returns:
+        ``[N]`` float64 Shapley values.
+    """
+    return np.asarray(rewards, dtype=np.float64) + 0.5 * np.asarray(interactions).sum(axis=1)
+
+
+def grand_coalition_value(rewards: np.ndarray, interactions: np.ndarray) -> float:
+    """``v(N) = sum_i R_i + sum_{i < j} w_ij`` of the pairwise game (symmetric ``w``)."""
+    return float(np.sum(rewards) + 0.5 * np.sum(interactions))
+
+
+def _checked(rewards: np.ndarray, interactions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r = np.ascontiguousarray(rewards, dtype=np.float64)
+    w = np.ascontiguousarray(interactions, dtype=np.float64)
+    n = r.shape[0]
+    if r.ndim != 1:
+        raise ValueError(f"rewards must be 1-D [N], got shape {r.shape}")
+    if w.shape != (n, n):
+        raise ValueError(f"interactions must be [N, N] = [{n}, {n}], got shape {w.shape}")
+    if not (np.isfinite(r).all() and np.isfinite(w).all()):
+        raise ValueError("rewards and interactions must be finite (cap -inf penalties first)")
+    if not np.array_equal(w, w.T) or np.any(np.diagonal(w) != 0.0):
+        raise ValueError("interactions must be symmetric with a zero diagonal")
+    return r, w
+
+
+def credit(rewards: np.ndarray, interactions: np.ndarray, method: str = "shapley",
+           distances: np.ndarray | None = None, distance_floor: float = 1.0) -> np.ndarray:
+    """Each CAV's credit: its share of the pairwise game's grand-coalition value.
+
+    Args:
+        rewards: ``[N]`` individual values ``R_i`` (the cooperative rewards) [-].
+        interactions: ``[N, N]`` symmetric pair terms ``w_ij``, zero diagonal [-].
+        method: ``"shapley"``, ``"equal"`` or ``"distance_weighted"`` (module docstring).
+        distances: ``[N]`` distance of each CAV to the interaction [m]; required for
+            ``"distance_weighted"``, ignored otherwise.
+        distance_floor: distances below this count as this, so shares stay finite [m].
+
+    Returns:
+        ``[N]`` float64 credits summing to ``v(N)`` (to rounding).
+
+    Raises:
+        ValueError: unknown method, bad shapes, non-finite values, an asymmetric ``w``, or
+            missing or negative distances for ``"distance_weighted"``.
+    """
+    if method not in CREDIT_METHODS:
+        raise ValueError(f"unknown credit method {method!r}; expected one of {CREDIT_METHODS}")
+    r, w = _checked(rewards, interactions)
+    n = r.shape[0]
+    if n == 0:
+        return np.zeros(0)
+    if method == "shapley":
+        if n > MAX_EXACT_PLAYERS:
+            return pairwise_shapley(r, w)
+        return shapley_from_values(pairwise_game_values(r, w), n)
+    total = grand_coalition_value(r, w)
+    if method == "equal":
+        return np.full(n, total / n)
+    if distances is None:
+        raise ValueError("method 'distance_weighted' needs distances [N]")
+    d = np.asarray(distances, dtype=np.float64)
+    if d.shape != (n,) or not np.all(d >= 0.0):
+        raise ValueError(f"distances must be [N] = [{n}] non-negative numbers, got {d!r}")
+    if not distance_floor > 0.0:
+        raise ValueError(f"distance_floor must be > 0, got {distance_floor!r}")
+    inverse = 1.0 / np.maximum(d, distance_floor)
+    return total * inverse / inverse.sum()
