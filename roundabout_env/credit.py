@@ -125,9 +125,9 @@ def grand_coalition_value(rewards: np.ndarray, interactions: np.ndarray) -> floa
 def _checked(rewards: np.ndarray, interactions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     r = np.ascontiguousarray(rewards, dtype=np.float64)
     w = np.ascontiguousarray(interactions, dtype=np.float64)
-    n = r.shape[0]
     if r.ndim != 1:
         raise ValueError(f"rewards must be 1-D [N], got shape {r.shape}")
+    n = r.shape[0]
     if w.shape != (n, n):
         raise ValueError(f"interactions must be [N, N] = [{n}, {n}], got shape {w.shape}")
     if not (np.isfinite(r).all() and np.isfinite(w).all()):
@@ -154,7 +154,7 @@ def credit(rewards: np.ndarray, interactions: np.ndarray, method: str = "shapley
 
     Raises:
         ValueError: unknown method, bad shapes, non-finite values, an asymmetric ``w``, or
-            missing or negative distances for ``"distance_weighted"``.
+            missing, negative or infinite distances for ``"distance_weighted"``.
     """
     if method not in CREDIT_METHODS:
         raise ValueError(f"unknown credit method {method!r}; expected one of {CREDIT_METHODS}")
@@ -172,8 +172,8 @@ def credit(rewards: np.ndarray, interactions: np.ndarray, method: str = "shapley
     if distances is None:
         raise ValueError("method 'distance_weighted' needs distances [N]")
     d = np.asarray(distances, dtype=np.float64)
-    if d.shape != (n,) or not np.all(d >= 0.0):
-        raise ValueError(f"distances must be [N] = [{n}] non-negative numbers, got {d!r}")
+    if d.shape != (n,) or not (np.isfinite(d).all() and np.all(d >= 0.0)):
+        raise ValueError(f"distances must be [N] = [{n}] finite numbers >= 0, got {d!r}")
     if not distance_floor > 0.0:
         raise ValueError(f"distance_floor must be > 0, got {distance_floor!r}")
     inverse = 1.0 / np.maximum(d, distance_floor)

@@ -48,6 +48,16 @@ def ring_exit_arc_length(theta: float, radius: float, diverge_theta: float) -> f
 
 
 @njit(cache=True)
+def _put(out: np.ndarray, n: int, sid: int, s0: float, s1: float, cum: float) -> float:
+    """Write piece ``n``; returns the distance to the start of the next one [m]."""
+    out[n, PC_SEG] = sid
+    out[n, PC_S0] = s0
+    out[n, PC_S1] = s1
+    out[n, PC_CUM] = cum
+    return cum + s1 - s0
+
+
+@njit(cache=True)
 def route_pieces(seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
                  ring_radius: np.ndarray, stage: int, arm_in: int, arm_out: int, lane: int,
                  s: float, ring_exit_s: float, out: np.ndarray) -> int:
@@ -60,20 +70,11 @@ def route_pieces(seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.nda
     cum = 0.0
     if stage == ENTRY_LINE:
         sid = seg_of(ENTRY_LINE, arm_in, lane)
-        out[n, PC_SEG] = sid
-        out[n, PC_S0] = s
-        out[n, PC_S1] = seg[sid, SEG_LEN]
-        out[n, PC_CUM] = cum
-        cum += seg[sid, SEG_LEN] - s
+        cum = _put(out, n, sid, s, seg[sid, SEG_LEN], cum)
         n += 1
     if stage <= ENTRY_ARC:
         sid = seg_of(ENTRY_ARC, arm_in, lane)
-        s0 = s if stage == ENTRY_ARC else 0.0
-        out[n, PC_SEG] = sid
-        out[n, PC_S0] = s0
-        out[n, PC_S1] = seg[sid, SEG_LEN]
-        out[n, PC_CUM] = cum
-        cum += seg[sid, SEG_LEN] - s0
+        cum = _put(out, n, sid, s if stage == ENTRY_ARC else 0.0, seg[sid, SEG_LEN], cum)
         n += 1
         theta_m = merge_theta[arm_in, lane]
         s_ring = ring_radius[lane] * theta_m
@@ -82,27 +83,14 @@ def route_pieces(seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.nda
     else:
         s_ring = s
     if stage <= RING:
-        out[n, PC_SEG] = lane
-        out[n, PC_S0] = s_ring
-        out[n, PC_S1] = ring_exit_s
-        out[n, PC_CUM] = cum
-        cum += ring_exit_s - s_ring
+        cum = _put(out, n, lane, s_ring, ring_exit_s, cum)
         n += 1
     if stage <= EXIT_ARC:
         sid = seg_of(EXIT_ARC, arm_out, lane)
-        s0 = s if stage == EXIT_ARC else 0.0
-        out[n, PC_SEG] = sid
-        out[n, PC_S0] = s0
-        out[n, PC_S1] = seg[sid, SEG_LEN]
-        out[n, PC_CUM] = cum
-        cum += seg[sid, SEG_LEN] - s0
+        cum = _put(out, n, sid, s if stage == EXIT_ARC else 0.0, seg[sid, SEG_LEN], cum)
         n += 1
     sid = seg_of(EXIT_LINE, arm_out, lane)
-    s0 = s if stage == EXIT_LINE else 0.0
-    out[n, PC_SEG] = sid
-    out[n, PC_S0] = s0
-    out[n, PC_S1] = seg[sid, SEG_LEN]
-    out[n, PC_CUM] = cum
+    _put(out, n, sid, s if stage == EXIT_LINE else 0.0, seg[sid, SEG_LEN], cum)
     n += 1
     return n
 
