@@ -291,6 +291,22 @@ class SafetyConfig:
     The paper gives the structure and the thresholds; the weights, ``beta``s, ``kappa_v`` and
     ``sigma``s are this project's documented choices. ``M_lane`` and the exit amplification
     ``(xi, sigma_exit)`` are shared with the HDV noise model (:class:`HdvConfig`).
+
+    Weights: each term reaching its natural extreme reaches the threshold on its own, and the
+    terms add. ``w1 = Q_th``, so a pair without relative speed or predicted intrusion is
+    violated exactly when ``d < d_safe`` (the paper's safe set, eq. eq5_roundabout);
+    ``w2 = Q_th / max R_T`` with ``max R_T = (H_{T+1} - 1) / T = 0.2286`` for ``T = 8`` (a pair
+    overlapping over the whole horizon); ``w3_ch = Q_th_ch`` (an HDV certain to come within
+    ``d_safe`` within the horizon).
+
+    Sigmas: calibrated on the simulator's own HDV noise (``lane_specific``, ``hdv_only``
+    scenario with four circulating HDVs, 60 seeds x 16 noisy replays against the noise-free
+    prediction): the squared deviations in ``r``, ``theta``, ``v``, ``phi`` divided by this
+    model's ``S = M_lane M_exit``, averaged per lane and combined as the geometric mean of the
+    two lanes. Measured base variances at 1.6 s (the horizon): ``r`` 3.6e-3 m^2, ``theta``
+    3.7e-5 rad^2, ``v`` 0.01-0.06 m^2/s^2 over the horizon, ``phi`` 1.5e-4-2e-4 rad^2;
+    ``theta`` 2.2e-3 rad^2 at 12 s; ``r`` saturates near 4.5e-3 m^2 (the lane keeper), which
+    ``sigma_r^2 t + eps_r^2 t^2`` cannot follow, so it overestimates ``r`` beyond the horizon.
     """
 
     d_min: float = 2.0
@@ -305,19 +321,22 @@ class SafetyConfig:
     """Weight of the lane-difference adjustment ``alpha_l`` [-]."""
     v_ref: float = 6.0
     """Reference speed normalising ``alpha_v`` [m/s]."""
-    zone_radius: float = 8.0
-    """A vehicle is in a conflict zone ``Omega`` within this distance of a merge or crossing
-    point [m]."""
-    w1_cc: float = 0.5
-    """C2C weight of ``r_inst`` [-]."""
-    w2_cc: float = 0.5
-    """C2C weight of ``R_T`` [-]."""
-    w1_ch: float = 0.4
-    """C2H weight of ``r_inst`` [-]."""
-    w2_ch: float = 0.3
-    """C2H weight of ``R_T`` [-]."""
-    w3_ch: float = 0.3
-    """C2H weight of ``C_ih`` [-]."""
+    zone_radius: float = 5.0
+    """A vehicle is in a conflict zone ``Omega`` when its centre is within this distance of a
+    merge or crossing point (one zone per point; ``safety_risk``) [m]. About a car length
+    plus margin: with 8 m the discs of an arm's four points covered most of the ring, and two
+    cars side by side on the ring shared 3 or more zones at 61% of ring positions (14% with
+    5 m), so ``alpha_z`` no longer singled out the conflict points."""
+    w1_cc: float = 0.8
+    """C2C weight of ``r_inst`` (``= q_th_cc``; see the class docstring) [-]."""
+    w2_cc: float = 3.5
+    """C2C weight of ``R_T`` (``~ q_th_cc / 0.2286``) [-]."""
+    w1_ch: float = 0.6
+    """C2H weight of ``r_inst`` (``= q_th_ch``) [-]."""
+    w2_ch: float = 2.6
+    """C2H weight of ``R_T`` (``~ q_th_ch / 0.2286``) [-]."""
+    w3_ch: float = 0.6
+    """C2H weight of ``C_ih`` (``= q_th_ch``) [-]."""
     q_th_cc: float = 0.8
     """C2C threshold ``Q_th_cc`` (paper) [-]."""
     q_th_ch: float = 0.6
@@ -332,20 +351,23 @@ class SafetyConfig:
     """C2B distance above which ``phi_c2b`` is 0 (the ``d_safe`` of eq. dc2b) [m]."""
     horizon: int = 8
     """Prediction horizon ``T`` of ``R_T`` and ``C_ih`` [steps of dt]."""
-    sigma_r: float = 0.12
-    """``sigma_r`` of ``Sigma_base`` [m/sqrt(s)]."""
-    sigma_theta: float = 0.006
-    """``sigma_theta`` of ``Sigma_base`` [rad/sqrt(s)]."""
-    sigma_v: float = 0.3
-    """``sigma_v`` of ``Sigma_base`` [m/s]."""
-    sigma_phi: float = 0.05
-    """``sigma_phi`` of ``Sigma_base`` [rad]."""
+    sigma_r: float = 0.05
+    """``sigma_r`` of ``Sigma_base`` (``r`` variance 3.6e-3 m^2 at 1.6 s, as measured)
+    [m/sqrt(s)]."""
+    sigma_theta: float = 0.001
+    """``sigma_theta`` of ``Sigma_base``; the measured ``theta`` spread grows faster than
+    ``t``, so ``eps_theta`` carries it [rad/sqrt(s)]."""
+    sigma_v: float = 0.2
+    """``sigma_v`` of ``Sigma_base`` (measured speed variance 0.01-0.06 m^2/s^2) [m/s]."""
+    sigma_phi: float = 0.013
+    """``sigma_phi`` of ``Sigma_base`` (measured heading variance 1.5e-4-2e-4 rad^2) [rad]."""
     sigma_l: float = 0.1
     """``sigma_l`` of ``Sigma_base`` [-]."""
-    eps_r: float = 0.03
+    eps_r: float = 0.005
     """``epsilon_r`` of ``Sigma_base`` [m/s]."""
-    eps_theta: float = 0.002
-    """``epsilon_theta`` of ``Sigma_base`` [rad/s]."""
+    eps_theta: float = 0.0038
+    """``epsilon_theta`` of ``Sigma_base``: ``theta`` variance 3.9e-5 rad^2 at 1.6 s and 2.1e-3
+    rad^2 at 12 s, as measured [rad/s]."""
     rho_rv: float = 0.3
     """Correlation ``rho_rv`` of ``Sigma_base`` [-]."""
     rho_theta_phi: float = 0.3
@@ -355,8 +377,9 @@ class SafetyConfig:
     uncertainty_model: str = "lane_specific"
     """``"lane_specific"``, ``"lane_agnostic"`` (mean multipliers) or ``"deterministic"``
     (nominal IDM prediction, zero covariance)."""
-    ch_samples: int = 64
-    """Monte Carlo samples per C2H pair and step for ``C_ih``, if sampled [-]."""
+    ch_samples: int = 7
+    """Gauss-Hermite nodes of the deterministic ``C_ih`` quadrature per C2H pair and step
+    (``safety_collision``; no Monte Carlo) [-]."""
 
     def __post_init__(self) -> None:
         _positive(self, "d_min", "v_ref", "zone_radius", "q_th_cc", "q_th_ch", "c2b_min",

@@ -33,6 +33,8 @@ Methods (all efficient: the credits sum to the grand-coalition value ``v(N)``):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -122,6 +124,23 @@ def grand_coalition_value(rewards: np.ndarray, interactions: np.ndarray) -> floa
     return float(np.sum(rewards) + 0.5 * np.sum(interactions))
 
 
+@njit(cache=True)
+def _game_error(rewards: np.ndarray, interactions: np.ndarray) -> int:
+    """0 for a valid pairwise game, 1 for a non-finite entry, 2 for an asymmetric ``w``."""
+    n = rewards.shape[0]
+    for i in range(n):
+        if not math.isfinite(rewards[i]):
+            return 1
+        if interactions[i, i] != 0.0:
+            return 2
+        for j in range(i + 1, n):
+            if not math.isfinite(interactions[i, j]):
+                return 1
+            if interactions[i, j] != interactions[j, i]:
+                return 2
+    return 0
+
+
 def _checked(rewards: np.ndarray, interactions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     r = np.ascontiguousarray(rewards, dtype=np.float64)
     w = np.ascontiguousarray(interactions, dtype=np.float64)
@@ -130,9 +149,10 @@ def _checked(rewards: np.ndarray, interactions: np.ndarray) -> tuple[np.ndarray,
     n = r.shape[0]
     if w.shape != (n, n):
         raise ValueError(f"interactions must be [N, N] = [{n}, {n}], got shape {w.shape}")
-    if not (np.isfinite(r).all() and np.isfinite(w).all()):
+    error = _game_error(r, w)
+    if error == 1:
         raise ValueError("rewards and interactions must be finite (cap -inf penalties first)")
-    if not np.array_equal(w, w.T) or np.any(np.diagonal(w) != 0.0):
+    if error == 2:
         raise ValueError("interactions must be symmetric with a zero diagonal")
     return r, w
 
@@ -159,14 +179,25 @@ def credit(rewards: np.ndarray, interactions: np.ndarray, method: str = "shapley
     if method not in CREDIT_METHODS:
         raise ValueError(f"unknown credit method {method!r}; expected one of {CREDIT_METHODS}")
     r, w = _checked(rewards, interactions)
-    n = r.shape[0]
+    return allocate(r, w, method, distances, distance_floor)
+
+
+def allocate(rewards: np.ndarray, interactions: np.ndarray, method: str,
+             distances: np.ndarray | None = None, distance_floor: float = 1.0) -> np.ndarray:
+    """:func:`credit` without the checks of the game, for callers that build it valid.
+
+    ``rewards`` and ``interactions`` must be contiguous float64, finite, ``w`` symmetric
+    with a zero diagonal and ``method`` one of :data:`CREDIT_METHODS`; the distances are
+    still checked. Arguments and result as in :func:`credit`.
+    """
+    n = rewards.shape[0]
     if n == 0:
         return np.zeros(0)
     if method == "shapley":
         if n > MAX_EXACT_PLAYERS:
-            return pairwise_shapley(r, w)
-        return shapley_from_values(pairwise_game_values(r, w), n)
-    total = grand_coalition_value(r, w)
+            return pairwise_shapley(rewards, interactions)
+        return shapley_from_values(pairwise_game_values(rewards, interactions), n)
+    total = grand_coalition_value(rewards, interactions)
     if method == "equal":
         return np.full(n, total / n)
     if distances is None:

@@ -37,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from roundabout_env.config import Params, _non_negative, _positive, _require
-from roundabout_env.credit import CREDIT_METHODS, credit
+from roundabout_env.credit import CREDIT_METHODS, allocate
 from roundabout_env.geometry import CF_X, CF_Y, RING
 from roundabout_env.shapes import rect_distance
 from roundabout_env.state import (
@@ -120,3 +120,599 @@ def interim_rewards(f_before: np.ndarray, i_before: np.ndarray, f_after: np.ndar
                 r += weights[4]
         out[a] = r
     return out
+
+
+# ----------------------------------------------------------------------------------------
+# Paper reward (Sec. III-D)
+# ----------------------------------------------------------------------------------------
+
+_W_C2C, _W_C2H, _W_C2B, _W_C2B_CAP, _W_TERMINAL, _W_V, _W_P, _W_PROGRESS, _W_A, _W_PHI, \
+    _W_JERK, _W_POSITION, _W_TRANS, _W_EXIT = range(14)
+
+
+@dataclass(frozen=True)
+class PaperRewardConfig:
+    """Weights of the paper's reward (Sec. III-D), cooperation and credit allocation.
+
+    The paper prints the structure but no values; the defaults are this project's choices,
+    scaled so that a CAV driving well (near ``v_des``, centred, smooth, no close pair) earns
+    about 0 per step, a C2C pair at its safe distance (``Q_cc`` about 0.5 with the default
+    :class:`~roundabout_env.config.SafetyConfig` weights) costs about as much per step as
+    standing still (``w_v v_des^2 = 0.72``), and the terminal terms match the interim
+    reward's (10 for a crash, 5 for reaching the exit). All rewards are dimensionless.
+    """
+
+    w_c2c: float = 1.0
+    """``w_c2c``: weight of the summed C2C pair risks ``Q_cc`` of a vehicle [-]."""
+    w_c2h: float = 1.0
+    """``w_c2h``: weight of the summed C2H pair risks ``Q_ch`` of a vehicle [-]."""
+    w_c2b: float = 1.0
+    """``w_c2b``: weight of the C2B penalty ``phi_c2b`` (itself in ``[-beta_c2b, 0]`` when
+    finite) [-]."""
+    c2b_violation_penalty: float = 10.0
+    """Finite magnitude standing in for ``phi_c2b = -inf`` (footprint at or under the C2B
+    limit), so rewards stay finite: the term is then ``-w_c2b * c2b_violation_penalty`` [-].
+    Keep it above ``beta_c2b`` so a violation costs more than any finite ``phi_c2b``."""
+    terminal_penalty: float = 10.0
+    """Subtracted from ``Q_safety`` in the step a vehicle collides or leaves the road (not
+    printed: the paper's MCTS prunes such nodes, but the env terminates the vehicle and a
+    learner must see the crash); 0 gives the printed reward [-]."""
+    w_v: float = 0.02
+    """``w_v``: weight of the speed error ``(v - v_des)^2`` [s^2/m^2]."""
+    w_p: float = 0.05
+    """``w_p``: weight of the path error ``|p - p_ref|^2 = e^2``, ``e`` the lateral offset from
+    the centreline of the current lane of the route [1/m^2]."""
+    w_progress: float = 0.0
+    """Reward per ``v_des * dt`` metres driven along the route in the step (not printed;
+    0 gives the printed ``Q_eff``) [-]."""
+    w_a: float = 0.02
+    """``w_a``: weight of the squared acceleration ``a^2`` [s^4/m^2]."""
+    w_phi: float = 0.2
+    """``w_phi``: weight of the squared relative heading rate ``phi_dot^2`` [s^2/rad^2]."""
+    w_jerk: float = 0.0
+    """Weight of the squared jerk ``((a_t - a_{t-1}) / dt)^2`` (not printed; 0 gives the
+    printed ``Q_comfort``) [s^6/m^2]."""
+    w_position: float = 0.1
+    """``Q_position``: cost per step of circulating in a ring lane other than the one the
+    route leaves from (``lane != plan_lane``) [-]."""
+    w_trans: float = 0.5
+    """``w_trans``: cost of a granted lane change (``|delta|^2 = 1``) [-]."""
+    w_exit: float = 5.0
+    """``Q_exit``: reward in the step the vehicle leaves at the end of its route [-]."""
+    lambda_cav: float = 0.5
+    """Cooperation coefficient ``lambda`` of the CAVs (fixed, in ``[0, 1]``): each other
+    group member's outcome weighs half the CAV's own. Between selfish (0) and a plain team
+    average (1), and above the HDVs' 0.4, since CAVs cooperate by design [-]."""
+    lambda_hdv: float = 0.4
+    """Cooperation coefficient of HDVs, the paper's estimate for human drivers [-]."""
+    w_coalition: float = 1.0
+    """Weight of a C2C pair risk in the coalition game: ``w_ij = -w_coalition * Q_cc(i, j)``
+    counts when both CAVs are in the coalition (:func:`interaction_matrix`) [-]."""
+    distance_floor: float = 1.0
+    """``distance_weighted`` credit: distances below this count as this [m]."""
+    credit_method: str = "shapley"
+    """Default credit allocation: ``"shapley"``, ``"equal"`` or ``"distance_weighted"``."""
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "w_c2c", "w_c2h", "w_c2b", "terminal_penalty", "w_v", "w_p",
+                      "w_progress", "w_a", "w_phi", "w_jerk", "w_position", "w_trans",
+                      "w_exit", "lambda_cav", "lambda_hdv", "w_coalition")
+        _positive(self, "c2b_violation_penalty", "distance_floor")
+        for name in ("lambda_cav", "lambda_hdv"):
+            value = getattr(self, name)
+            _require(value <= 1, name, value, "a cooperation coefficient in [0, 1]")
+        _require(self.credit_method in CREDIT_METHODS, "credit_method", self.credit_method,
+                 f"one of {CREDIT_METHODS}")
+
+    @cached_property
+    def vector(self) -> np.ndarray:
+        """The read-only float64 weights the reward kernels index (computed once)."""
+        out = np.array([self.w_c2c, self.w_c2h, self.w_c2b, self.c2b_violation_penalty,
+                        self.terminal_penalty, self.w_v, self.w_p, self.w_progress, self.w_a,
+                        self.w_phi, self.w_jerk, self.w_position, self.w_trans, self.w_exit],
+                       dtype=np.float64)
+        out.setflags(write=False)
+        return out
+
+
+_DEFAULT = PaperRewardConfig()
+
+
+def _config(config: PaperRewardConfig | None) -> PaperRewardConfig:
+    return _DEFAULT if config is None else config
+
+
+@njit(cache=True)
+def _pair_error(n_vehicles: int, pair_i: np.ndarray, pair_j: np.ndarray, pair_q: np.ndarray,
+                pair_kind: np.ndarray) -> int:
+    """0 when the pairs are valid, else the code of the first problem found."""
+    for p in range(pair_q.shape[0]):
+        a = pair_i[p]
+        b = pair_j[p]
+        if a < 0 or b < 0 or a >= n_vehicles or b >= n_vehicles or a == b:
+            return 1
+        if not (math.isfinite(pair_q[p]) and pair_q[p] >= 0.0):
+            return 2
+        if pair_kind[p] != PAIR_C2C and pair_kind[p] != PAIR_C2H:
+            return 3
+    return 0
+
+
+@njit(cache=True)
+def _phi_valid(phi_c2b: np.ndarray) -> bool:
+    return bool(np.all(phi_c2b <= 0.0))  # nan fails the comparison
+
+
+def _pairs_checked(n_vehicles: int, pair_i: np.ndarray, pair_j: np.ndarray,
+                   pair_q: np.ndarray, pair_kind: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Checked contiguous copies of the pair arrays; ``ValueError`` naming the bad one."""
+    pi = np.ascontiguousarray(pair_i, dtype=np.int64)
+    pj = np.ascontiguousarray(pair_j, dtype=np.int64)
+    q = np.ascontiguousarray(pair_q, dtype=np.float64)
+    kind = np.ascontiguousarray(pair_kind, dtype=np.int64)
+    n_pairs = q.shape[0] if q.ndim == 1 else -1
+    for name, arr in (("pair_i", pi), ("pair_j", pj), ("pair_q", q), ("pair_kind", kind)):
+        if arr.shape != (n_pairs,):
+            raise ValueError(f"{name} must be 1-D [P] like pair_q, got shape {arr.shape}")
+    error = _pair_error(n_vehicles, pi, pj, q, kind)
+    if error == 1:
+        raise ValueError(f"pair_i, pair_j must be distinct vehicle slots in [0, {n_vehicles})")
+    if error == 2:
+        raise ValueError("pair_q must be finite risks >= 0")
+    if error == 3:
+        raise ValueError(f"pair_kind must be PAIR_C2C ({PAIR_C2C}) or PAIR_C2H ({PAIR_C2H})")
+    return pi, pj, q, kind
+
+
+def _phi_checked(n_vehicles: int, phi_c2b: np.ndarray) -> np.ndarray:
+    phi = np.ascontiguousarray(phi_c2b, dtype=np.float64)
+    if phi.shape != (n_vehicles,):
+        raise ValueError(f"phi_c2b must be [V] = [{n_vehicles}], got shape {phi.shape}")
+    if not _phi_valid(phi):
+        raise ValueError("phi_c2b must be penalties <= 0 (-inf allowed) as in eq. dc2b")
+    return phi
+
+
+def _worlds_checked(before: WorldState, after: WorldState) -> None:
+    if before.n != after.n:
+        raise ValueError(f"before and after must have the same slots, got {before.n} and "
+                         f"{after.n}")
+
+
+def _slots_checked(slots: np.ndarray, n_vehicles: int) -> np.ndarray:
+    sl = np.ascontiguousarray(slots, dtype=np.int64)
+    if sl.ndim != 1 or (sl.size and (sl.min() < 0 or sl.max() >= n_vehicles
+                                     or np.unique(sl).size != sl.size)):
+        raise ValueError(f"slots must be distinct vehicle slots in [0, {n_vehicles}), got {sl}")
+    return sl
+
+
+@njit(cache=True)
+def _safety_kernel(i_b: np.ndarray, i_a: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray,
+                   pair_q: np.ndarray, pair_kind: np.ndarray, phi_c2b: np.ndarray,
+                   w: np.ndarray, out: np.ndarray) -> None:
+    for v in range(out.shape[0]):
+        out[v] = 0.0
+        if i_b[I_STATUS, v] != ACTIVE:
+            continue
+        out[v] = w[_W_C2B] * max(phi_c2b[v], -w[_W_C2B_CAP])
+        status = i_a[I_STATUS, v]
+        if status in (COLLIDED, OFFROAD):
+            out[v] -= w[_W_TERMINAL]
+    for p in range(pair_q.shape[0]):
+        cost = (w[_W_C2C] if pair_kind[p] == PAIR_C2C else w[_W_C2H]) * pair_q[p]
+        if i_b[I_STATUS, pair_i[p]] == ACTIVE:
+            out[pair_i[p]] -= cost
+        if i_b[I_STATUS, pair_j[p]] == ACTIVE:
+            out[pair_j[p]] -= cost
+
+
+@njit(cache=True)
+def _eff_kernel(f_b: np.ndarray, i_b: np.ndarray, f_a: np.ndarray, w: np.ndarray,
+                v_des: float, dt: float, out: np.ndarray) -> None:
+    for v in range(out.shape[0]):
+        out[v] = 0.0
+        if i_b[I_STATUS, v] != ACTIVE:
+            continue
+        dv = f_a[F_V, v] - v_des
+        e = f_a[F_E, v]
+        ds = f_a[F_ODOMETER, v] - f_b[F_ODOMETER, v]
+        out[v] = -w[_W_V] * dv * dv - w[_W_P] * e * e + w[_W_PROGRESS] * ds / (v_des * dt)
+
+
+@njit(cache=True)
+def _comfort_kernel(f_b: np.ndarray, i_b: np.ndarray, f_a: np.ndarray, w: np.ndarray,
+                    dt: float, out: np.ndarray) -> None:
+    for v in range(out.shape[0]):
+        out[v] = 0.0
+        if i_b[I_STATUS, v] != ACTIVE:
+            continue
+        a = f_a[F_ACCEL, v]
+        yaw = f_a[F_YAW_RATE, v]
+        jerk = (a - f_b[F_ACCEL, v]) / dt
+        out[v] = -w[_W_A] * a * a - w[_W_PHI] * yaw * yaw - w[_W_JERK] * jerk * jerk
+
+
+@njit(cache=True)
+def _lane_kernel(i_b: np.ndarray, i_a: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
+    for v in range(out.shape[0]):
+        out[v] = 0.0
+        if i_b[I_STATUS, v] != ACTIVE:
+            continue
+        status = i_a[I_STATUS, v]
+        if status == ACTIVE and i_a[I_STAGE, v] == RING and \
+                i_a[I_LANE, v] != i_a[I_PLAN_LANE, v]:
+            out[v] -= w[_W_POSITION]
+        if i_a[I_LC_RESULT, v] == 1:
+            out[v] -= w[_W_TRANS]
+        if status == EXITED:
+            out[v] += w[_W_EXIT]
+
+
+@njit(cache=True)
+def _components_kernel(f_b: np.ndarray, i_b: np.ndarray, f_a: np.ndarray, i_a: np.ndarray,
+                       pair_i: np.ndarray, pair_j: np.ndarray, pair_q: np.ndarray,
+                       pair_kind: np.ndarray, phi_c2b: np.ndarray, w: np.ndarray,
+                       v_des: float, dt: float) -> np.ndarray:
+    out = np.empty((N_COMPONENTS, f_b.shape[1]))
+    _safety_kernel(i_b, i_a, pair_i, pair_j, pair_q, pair_kind, phi_c2b, w, out[C_SAFETY])
+    _eff_kernel(f_b, i_b, f_a, w, v_des, dt, out[C_EFF])
+    _comfort_kernel(f_b, i_b, f_a, w, dt, out[C_COMFORT])
+    _lane_kernel(i_b, i_a, w, out[C_LANE])
+    return out
+
+
+def q_safety(before: WorldState, after: WorldState, pair_i: np.ndarray, pair_j: np.ndarray,
+             pair_q: np.ndarray, pair_kind: np.ndarray, phi_c2b: np.ndarray,
+             config: PaperRewardConfig | None = None) -> np.ndarray:
+    """``Q_safety`` of every slot for one step (paper Sec. III-D, eqs. dc2b, qc2c, qc2h).
+
+    ``Q_safety_i = -w_c2c sum_{p in C2C(i)} Q_p - w_c2h sum_{p in C2H(i)} Q_p
+    + w_c2b max(phi_c2b_i, -c2b_violation_penalty) - terminal_penalty [crash or off road]``
+
+    * Attribution: the printed ``Q_risk^cc(s_i)`` is read as the sum of the risks of every
+      pair vehicle ``i`` is in; each pair's risk is charged in full to both of its vehicles
+      (an HDV gets its C2H pairs, relevant when HDVs are in a reward group).
+    * Sign: eq. dc2b makes ``phi_c2b <= 0``, so the printed ``- w_c2b phi_c2b`` would reward
+      nearing the boundary; the penalty is added instead (``+ w_c2b phi_c2b <= 0``).
+    * ``phi_c2b = -inf`` is capped at ``-c2b_violation_penalty``.
+    * ``terminal_penalty`` applies in the step the slot's status turns collided or off-road.
+
+    Args:
+        before: world at the start of the step (who takes part: slots active then).
+        after: world at its end (the state the risks were assessed on).
+        pair_i: ``[P]`` int vehicle slot of each pair's first vehicle.
+        pair_j: ``[P]`` int vehicle slot of its second vehicle.
+        pair_q: ``[P]`` risk ``Q_cc`` or ``Q_ch`` of the pair [-].
+        pair_kind: ``[P]`` :data:`PAIR_C2C` or :data:`PAIR_C2H`.
+        phi_c2b: ``[V]`` C2B penalty of each slot, ``<= 0`` [-].
+        config: weights (defaults when ``None``).
+
+    Returns:
+        ``[V]`` float64, 0 for slots not active at the start of the step.
+
+    Raises:
+        ValueError: malformed pair inputs (naming the argument), or ``before`` and ``after``
+            with different slot counts (as for every reward function here).
+    """
+    w = _config(config).vector
+    _worlds_checked(before, after)
+    pi, pj, q, kind = _pairs_checked(before.n, pair_i, pair_j, pair_q, pair_kind)
+    phi = _phi_checked(before.n, phi_c2b)
+    out = np.empty(before.n)
+    _safety_kernel(before.i, after.i, pi, pj, q, kind, phi, w, out)
+    return out
+
+
+def q_eff(before: WorldState, after: WorldState, params: Params,
+          config: PaperRewardConfig | None = None) -> np.ndarray:
+    """``Q_eff`` of every slot for one step: speed and path tracking, as printed.
+
+    ``Q_eff_i = -w_v (v_i - v_des)^2 - w_p e_i^2 + w_progress ds_i / (v_des dt)``
+
+    ``v`` and ``e`` are read after the step. ``p_ref`` is the centreline of the route's
+    current lane (DESIGN.md), so ``|p - p_ref| = |e|``, the lateral offset (right after a
+    granted lane change it is about one lane width and the lane keeper closes it). ``ds`` is
+    the odometer increment; the progress term is not printed and off by default.
+
+    Args:
+        before: world at the start of the step.
+        after: world at its end.
+        params: world parameters (``v_des`` [m/s], ``dt`` [s]).
+        config: weights (defaults when ``None``).
+
+    Returns:
+        ``[V]`` float64, 0 for slots not active at the start of the step.
+    """
+    _worlds_checked(before, after)
+    d = params.dynamics
+    out = np.empty(before.n)
+    _eff_kernel(before.f, before.i, after.f, _config(config).vector, d.v_des, d.dt, out)
+    return out
+
+
+def q_comfort(before: WorldState, after: WorldState, params: Params,
+              config: PaperRewardConfig | None = None) -> np.ndarray:
+    """``Q_comfort`` of every slot for one step, as printed plus an optional jerk term.
+
+    ``Q_comfort_i = -w_a a_i^2 - w_phi phi_dot_i^2 - w_jerk ((a_i - a_i^prev) / dt)^2``
+
+    ``a`` and ``phi_dot`` are the acceleration and relative heading rate applied during the
+    step (``F_ACCEL``, ``F_YAW_RATE`` after it); ``a^prev`` is ``F_ACCEL`` before it (the
+    previous step's, 0 before a vehicle's first step).
+
+    Args:
+        before: world at the start of the step.
+        after: world at its end.
+        params: world parameters (``dt`` [s]).
+        config: weights (defaults when ``None``).
+
+    Returns:
+        ``[V]`` float64, 0 for slots not active at the start of the step.
+    """
+    _worlds_checked(before, after)
+    out = np.empty(before.n)
+    _comfort_kernel(before.f, before.i, after.f, _config(config).vector, params.dynamics.dt,
+                    out)
+    return out
+
+
+def q_lane(before: WorldState, after: WorldState,
+           config: PaperRewardConfig | None = None) -> np.ndarray:
+    """``Q_lane`` of every slot for one step.
+
+    ``Q_lane_i = Q_position(l_i) - w_trans |delta_i|^2 + Q_exit(theta_i)`` with
+
+    * ``Q_position = -w_position`` while the vehicle circulates (stage ring) in a lane other
+      than the one its route leaves the ring from (``I_PLAN_LANE``), else 0. Only on the
+      ring: that is where the lane is chosen (entry lanes feed their ring lane, and a
+      vehicle leaves the ring from its current lane).
+    * ``|delta_i|^2 = 1`` when a lane change was granted in the step (``I_LC_RESULT == 1``);
+      a refused request changes nothing and costs nothing.
+    * ``Q_exit = +w_exit`` in the step the vehicle leaves at the end of its route (status
+      turns exited, so ``theta`` has reached its exit), else 0.
+
+    Args:
+        before: world at the start of the step.
+        after: world at its end.
+        config: weights (defaults when ``None``).
+
+    Returns:
+        ``[V]`` float64, 0 for slots not active at the start of the step.
+    """
+    _worlds_checked(before, after)
+    out = np.empty(before.n)
+    _lane_kernel(before.i, after.i, _config(config).vector, out)
+    return out
+
+
+def reward_components(before: WorldState, after: WorldState, params: Params,
+                      pair_i: np.ndarray, pair_j: np.ndarray, pair_q: np.ndarray,
+                      pair_kind: np.ndarray, phi_c2b: np.ndarray,
+                      config: PaperRewardConfig | None = None) -> np.ndarray:
+    """All four components of every slot in one kernel call.
+
+    Args:
+        before: world at the start of the step.
+        after: world at its end.
+        params: world parameters.
+        pair_i: see :func:`q_safety`.
+        pair_j: see :func:`q_safety`.
+        pair_q: see :func:`q_safety`.
+        pair_kind: see :func:`q_safety`.
+        phi_c2b: see :func:`q_safety`.
+        config: weights (defaults when ``None``).
+
+    Returns:
+        ``[N_COMPONENTS, V]`` float64, rows :data:`C_SAFETY`, :data:`C_EFF`,
+        :data:`C_COMFORT`, :data:`C_LANE`.
+    """
+    _worlds_checked(before, after)
+    pi, pj, q, kind = _pairs_checked(before.n, pair_i, pair_j, pair_q, pair_kind)
+    phi = _phi_checked(before.n, phi_c2b)
+    d = params.dynamics
+    return _components_kernel(before.f, before.i, after.f, after.i, pi, pj, q, kind, phi,
+                              _config(config).vector, d.v_des, d.dt)
+
+
+def cooperation_coefficients(is_cav: np.ndarray,
+                             config: PaperRewardConfig | None = None) -> np.ndarray:
+    """``[G]`` ``lambda_i``: ``lambda_cav`` for CAVs, ``lambda_hdv`` (0.4) for HDVs."""
+    cfg = _config(config)
+    return np.where(np.asarray(is_cav) == 1, cfg.lambda_cav, cfg.lambda_hdv)
+
+
+def cooperative_rewards(components: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Cooperative individual reward of each member of a group of ``N`` vehicles.
+
+    ``R_i = (Q_self_i + lambda_i Q_other_i) / (1 + lambda_i (N - 1))`` with
+    ``Q_self_i = Q_safety_i + Q_eff_i + Q_comfort_i + Q_lane_i`` and ``Q_other_i =
+    sum_{j != i} (Q_safety_j + Q_eff_j + Q_lane_j)`` over the other group members (comfort is
+    private, as printed). With equal ``lambda``, summed over the group every shared component
+    has total weight 1 and comfort ``1 / (1 + lambda (N - 1))``: the mixing redistributes the
+    group's outcome among its members rather than inflating it.
+
+    Args:
+        components: ``[N_COMPONENTS, N]`` components of the members (columns of
+            :func:`reward_components`).
+        lam: ``[N]`` cooperation coefficients in ``[0, 1]``.
+
+    Returns:
+        ``[N]`` float64 rewards; ``R_i = Q_self_i`` for ``N = 1`` or ``lambda_i = 0``.
+    """
+    c = np.ascontiguousarray(components, dtype=np.float64)
+    lam = np.ascontiguousarray(lam, dtype=np.float64)
+    if c.ndim != 2 or c.shape[0] != N_COMPONENTS or lam.shape != (c.shape[1],):
+        raise ValueError(f"components must be [{N_COMPONENTS}, N] and lam [N], got "
+                         f"{c.shape} and {lam.shape}")
+    return _cooperative_kernel(c, lam)
+
+
+@njit(cache=True)
+def _cooperative_kernel(c: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    n = c.shape[1]
+    shared = c[C_SAFETY] + c[C_EFF] + c[C_LANE]
+    total = shared.sum()
+    out = np.empty(n)
+    for k in range(n):
+        q_self = shared[k] + c[C_COMFORT, k]
+        out[k] = (q_self + lam[k] * (total - shared[k])) / (1.0 + lam[k] * (n - 1))
+    return out
+
+
+@njit(cache=True)
+def _interaction_kernel(slots: np.ndarray, n_vehicles: int, pair_i: np.ndarray,
+                        pair_j: np.ndarray, pair_q: np.ndarray, pair_kind: np.ndarray,
+                        weight: float) -> np.ndarray:
+    index = np.full(n_vehicles, -1, dtype=np.int64)
+    for a in range(slots.shape[0]):
+        index[slots[a]] = a
+    out = np.zeros((slots.shape[0], slots.shape[0]))
+    for p in range(pair_q.shape[0]):
+        if pair_kind[p] != PAIR_C2C:
+            continue
+        a = index[pair_i[p]]
+        b = index[pair_j[p]]
+        if a >= 0 and b >= 0:
+            out[a, b] -= weight * pair_q[p]
+            out[b, a] -= weight * pair_q[p]
+    return out
+
+
+def interaction_matrix(slots: np.ndarray, n_vehicles: int, pair_i: np.ndarray,
+                       pair_j: np.ndarray, pair_q: np.ndarray, pair_kind: np.ndarray,
+                       w_coalition: float) -> np.ndarray:
+    """Pair terms of the coalition game: ``w_ab = -w_coalition * Q_cc(slot_a, slot_b)``.
+
+    A C2C conflict between two CAVs of a coalition is a coordination failure of that
+    coalition: it costs the coalition ``w_coalition Q_cc`` beyond its members' individual
+    rewards, and the Shapley value charges half of it to each of the two CAVs. Only C2C
+    pairs between two players count (HDVs are not players; their risks are in ``Q_safety``).
+    The sign keeps the incentive right: a CAV's credit falls as its own C2C risks rise,
+    whatever ``N`` and ``lambda``.
+
+    Args:
+        slots: ``[A]`` vehicle slots of the players (distinct).
+        n_vehicles: number of vehicle slots ``V``.
+        pair_i: see :func:`q_safety`.
+        pair_j: see :func:`q_safety`.
+        pair_q: see :func:`q_safety`.
+        pair_kind: see :func:`q_safety`.
+        w_coalition: weight of a pair's risk [-].
+
+    Returns:
+        ``[A, A]`` float64, symmetric, zero diagonal, ``<= 0``.
+
+    Raises:
+        ValueError: slots that are not distinct slots in ``[0, V)``, or malformed pairs.
+    """
+    sl = _slots_checked(slots, n_vehicles)
+    pi, pj, q, kind = _pairs_checked(n_vehicles, pair_i, pair_j, pair_q, pair_kind)
+    return _interaction_kernel(sl, n_vehicles, pi, pj, q, kind, float(w_coalition))
+
+
+@njit(cache=True)
+def _distance_kernel(fs: np.ndarray, ins: np.ndarray, slots: np.ndarray,
+                     conflicts: np.ndarray, length: float, width: float) -> np.ndarray:
+    out = np.empty(slots.shape[0])
+    for a in range(slots.shape[0]):
+        v = slots[a]
+        best = math.inf
+        for c in range(conflicts.shape[0]):
+            best = min(best, math.hypot(fs[F_X, v] - conflicts[c, CF_X],
+                                        fs[F_Y, v] - conflicts[c, CF_Y]))
+        for j in range(fs.shape[1]):
+            if j != v and ins[I_STATUS, j] == ACTIVE:
+                best = min(best, rect_distance(fs[F_X, v], fs[F_Y, v], fs[F_PSI, v],
+                                               fs[F_X, j], fs[F_Y, j], fs[F_PSI, j],
+                                               length, width))
+        out[a] = best
+    return out
+
+
+def conflict_distances(state: WorldState, slots: np.ndarray, params: Params) -> np.ndarray:
+    """Distance of each slot to the interaction, for ``distance_weighted`` credit.
+
+    ``d_i = min(distance from i's centre to the nearest conflict point (merge or crossing of
+    the geometry), exact footprint distance to the nearest other active vehicle)``.
+
+    Args:
+        state: the world (the state after the step).
+        slots: ``[A]`` vehicle slots.
+        params: world parameters (geometry, footprint).
+
+    Returns:
+        ``[A]`` float64 distances [m].
+
+    Raises:
+        ValueError: slots that are not distinct slots in ``[0, V)``.
+    """
+    veh = params.vehicle
+    return _distance_kernel(state.f, state.i, _slots_checked(slots, state.n),
+                            params.geometry.conflicts, veh.length, veh.width)
+
+
+@njit(cache=True)
+def _slots_valid(slots: np.ndarray, i_b: np.ndarray) -> bool:
+    n_v = i_b.shape[1]
+    seen = np.zeros(n_v, dtype=np.bool_)
+    for a in range(slots.shape[0]):
+        v = slots[a]
+        if v < 0 or v >= n_v or seen[v] or i_b[I_STATUS, v] != ACTIVE or i_b[I_IS_CAV, v] != 1:
+            return False
+        seen[v] = True
+    return True
+
+
+def paper_rewards(before: WorldState, after: WorldState, slots: np.ndarray, params: Params,
+                  pair_i: np.ndarray, pair_j: np.ndarray, pair_q: np.ndarray,
+                  pair_kind: np.ndarray, phi_c2b: np.ndarray, method: str | None = None,
+                  config: PaperRewardConfig | None = None) -> np.ndarray:
+    """Each CAV agent's credit for one step: the paper's reward with Shapley allocation.
+
+    1. :func:`reward_components` of every slot.
+    2. :func:`cooperative_rewards` ``R_a`` over the group of the agents in ``slots`` (``N =
+       A``; ``Q_other`` sums over the other agents), all CAVs, so ``lambda = lambda_cav``.
+    3. The game ``v(c) = sum_{a in c} R_a + sum_{a < b in c} w_ab`` with the C2C terms of
+       :func:`interaction_matrix`, allocated as :func:`roundabout_env.credit.credit` does
+       (``shapley``: ``phi_a = R_a + 1/2 sum_b w_ab``, exact by enumeration).
+
+    Args:
+        before: world at the start of the step.
+        after: world at its end; the pair risks are those of ``after``.
+        slots: ``[A]`` vehicle slots of the CAV agents live at the start of the step.
+        params: world parameters.
+        pair_i: see :func:`q_safety`.
+        pair_j: see :func:`q_safety`.
+        pair_q: see :func:`q_safety`.
+        pair_kind: see :func:`q_safety`.
+        phi_c2b: see :func:`q_safety`.
+        method: ``"shapley"``, ``"equal"`` or ``"distance_weighted"``; ``None`` takes
+            ``config.credit_method``.
+        config: weights (defaults when ``None``).
+
+    Returns:
+        ``[A]`` float64 credits, in the order of ``slots``.
+
+    Raises:
+        ValueError: an unknown method, slots that are not distinct CAVs active at the start
+            of the step, malformed pair inputs, or worlds with different slot counts.
+    """
+    cfg = _config(config)
+    method = cfg.credit_method if method is None else method
+    if method not in CREDIT_METHODS:
+        raise ValueError(f"unknown credit method {method!r}; expected one of {CREDIT_METHODS}")
+    sl = np.ascontiguousarray(slots, dtype=np.int64)
+    if sl.ndim != 1 or not _slots_valid(sl, before.i):
+        raise ValueError(f"slots must be distinct vehicle slots of CAVs active at the start "
+                         f"of the step, got {sl}")
+    _worlds_checked(before, after)
+    pi, pj, q, kind = _pairs_checked(before.n, pair_i, pair_j, pair_q, pair_kind)
+    phi = _phi_checked(before.n, phi_c2b)
+    d = params.dynamics
+    comps = _components_kernel(before.f, before.i, after.f, after.i, pi, pj, q, kind, phi,
+                               cfg.vector, d.v_des, d.dt)
+    rewards = _cooperative_kernel(comps[:, sl], np.full(sl.shape[0], cfg.lambda_cav))
+    interactions = _interaction_kernel(sl, before.n, pi, pj, q, kind, cfg.w_coalition)
+    distances = conflict_distances(after, sl, params) if method == "distance_weighted" else None
+    return allocate(rewards, interactions, method, distances, cfg.distance_floor)

@@ -6,12 +6,20 @@ numba compile or cache-load time is measured apart), the world state copy time, 
 ``highway-env`` is installed (``pip install -e ".[bench]"``), highway-env's ``roundabout-v0``
 with random actions side by side, compared as simulated seconds per wall-clock second. The
 process is pinned to one core. Figures are medians over ``--repeats`` runs.
+
+``python scripts/bench_speed.py safety``: one full ``safety.assess`` (every C2C and C2H pair,
+horizon 8) on Case 2 states with all 4 CAVs and 4 HDVs on the road, sampled along episodes
+driven by the IDM reference decisions, with its parts: the nominal prediction (8
+``step_kernel`` calls) and, inside each step, the route pieces and conflict distances
+(``_paths``) and the driver decisions (``_paths`` plus the driver model of every vehicle);
+the 8 C2B distances; and the HDV uncertainty growth ratios outer / inner lane at 12 s.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import statistics
 import sys
@@ -107,6 +115,80 @@ def bench_env(args: argparse.Namespace) -> dict[str, Any]:
     return out
 
 
+def _case2_states(n_states: int, seed: int) -> tuple[Any, list[Any]]:
+    """Case 2 states with all eight vehicles active, every fifth step of IDM-driven runs."""
+    from roundabout_env.dynamics import Controls, driver_decisions, step
+    from roundabout_env.scenarios import initial_state, make_params
+    from roundabout_env.state import ACTIVE, I_STATUS
+
+    params = make_params("case2")
+    rng = np.random.default_rng(seed)
+    states = []
+    while len(states) < n_states:
+        world = initial_state(params, rng)
+        controls = Controls.idle(world.n)
+        for k in range(200):
+            if not np.all(world.i[I_STATUS] == ACTIVE):
+                break
+            if k % 5 == 0:
+                states.append(world)
+            controls.accel[:] = driver_decisions(world, params)[0]
+            world = step(world, controls, params, rng)
+    return params, states[:n_states]
+
+
+def _per_call_us(fn: Any, states: list[Any], number: int) -> list[float]:
+    out = []
+    for st in states:
+        out.append(timeit.timeit(lambda st=st: fn(st), number=number) / number * 1e6)
+    return out
+
+
+def bench_safety(args: argparse.Namespace) -> dict[str, Any]:
+    """Timings of ``safety.assess`` and its parts on Case 2 states."""
+    t0 = time.perf_counter()
+    from roundabout_env.dynamics import _driver_decisions, _geometry_arrays, _paths
+    from roundabout_env.safety import assess, c2b_distance, hdv_covariance
+    from roundabout_env.safety_hdv import predict_kernel
+    from roundabout_env.safety_params import nominal_kernel
+    from roundabout_env.state import F_PSI, F_X, F_Y
+
+    params, states = _case2_states(args.states, args.seed)
+    geo = _geometry_arrays(params.geometry)
+    seg, merge, diverge, conflicts, _, _, ring = geo
+    kp = nominal_kernel(params)
+    horizon = params.safety.horizon
+    parts = {
+        "assess": lambda st: assess(st, params),
+        "prediction": lambda st: predict_kernel(st.f, st.i, st.t, *geo, kp, horizon),
+        "step_paths": lambda st: _paths(st.f, st.i, seg, merge, diverge, conflicts, ring),
+        "driver_decisions": lambda st: _driver_decisions(st.f, st.i, *geo, kp),
+        "c2b_8_vehicles": lambda st: c2b_distance(st.f[F_X], st.f[F_Y], st.f[F_PSI], params),
+    }
+    for fn in parts.values():
+        fn(states[0])
+    compile_s = time.perf_counter() - t0
+    out: dict[str, Any] = {"compile_or_cache_load_s": round(compile_s, 3),
+                           "states": len(states), "pairs_per_state": len(assess(states[0],
+                                                                                params).i)}
+    for name, fn in parts.items():
+        runs = [t for _ in range(args.repeats) for t in _per_call_us(fn, states, args.number)]
+        out[f"{name}_median_us"] = round(statistics.median(runs), 2)
+        if name == "assess":
+            out["assess_p95_us"] = round(float(np.percentile(runs, 95)), 2)
+            out["assess_max_us"] = round(max(runs), 2)
+    out["prediction_per_step_us"] = round(out["prediction_median_us"] / horizon, 2)
+    out["assess_other_median_us"] = round(out["assess_median_us"] - out["prediction_median_us"],
+                                          2)
+    for name, d in (("radial", 0), ("angular", 1)):
+        ratios = [math.sqrt(hdv_covariance(12.0, 1, th, params)[d, d]
+                            / hdv_covariance(12.0, 0, th, params)[d, d])
+                  for th in (0.0, math.pi / 4)]
+        out[f"uncertainty_ratio_{name}_12s"] = round(statistics.mean(ratios), 3)
+    out["target_assess_median_us"] = 50.0
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -117,6 +199,12 @@ def main(argv: list[str] | None = None) -> None:
     env.add_argument("--repeats", type=int, default=5, help="runs; medians are reported")
     env.add_argument("--seed", type=int, default=0)
     env.set_defaults(func=bench_env)
+    safety = sub.add_parser("safety", help="safety.assess on Case 2 states, with its parts")
+    safety.add_argument("--states", type=int, default=40, help="Case 2 states timed")
+    safety.add_argument("--number", type=int, default=200, help="calls per state and run")
+    safety.add_argument("--repeats", type=int, default=3, help="runs over all states")
+    safety.add_argument("--seed", type=int, default=0)
+    safety.set_defaults(func=bench_safety)
     args = parser.parse_args(argv)
     _pin_one_core()
     result = args.func(args)
