@@ -300,6 +300,19 @@ def footprint_on_road(drivable: np.ndarray, fillets: np.ndarray, x: float, y: fl
 
 
 @njit(cache=True)
+def surely_on_road(e: float, phi: float, lane_width: float, width: float,
+                   length: float) -> bool:
+    """Cheap sufficient test that a footprint lies inside its own lane band.
+
+    With ``|e| <= lane_width / 8`` and ``|phi| <= 0.2`` rad the footprint reaches at most
+    ``|e| + width / 2 + (length / 2) sin(0.2) + sagitta`` from the lane centreline, under half
+    a lane width for the default sizes, and every lane band is part of the drivable area.
+    """
+    reach = abs(e) + 0.5 * width + 0.5 * length * math.sin(min(abs(phi), 0.2)) + 0.15
+    return abs(e) <= 0.125 * lane_width and abs(phi) <= 0.2 and reach < 0.5 * lane_width
+
+
+@njit(cache=True)
 def on_carriageway(e: float, lane: int, lane_width: float) -> bool:
     """Whether the centre lies on the two-lane carriageway of its direction of travel.
 
@@ -470,9 +483,10 @@ def step_kernel(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
             continue
         if hit[v]:
             ins[I_STATUS, v] = COLLIDED
-        elif not on_carriageway(fs[F_E, v], ins[I_LANE, v], kp[P_LANE_W]) or \
-                not footprint_on_road(drivable, fillets, fs[F_X, v], fs[F_Y, v], fs[F_PSI, v],
-                                      length, width, corners_a):
+        elif not on_carriageway(fs[F_E, v], ins[I_LANE, v], kp[P_LANE_W]) or not (
+                surely_on_road(fs[F_E, v], fs[F_PHI, v], kp[P_LANE_W], width, length)
+                or footprint_on_road(drivable, fillets, fs[F_X, v], fs[F_Y, v], fs[F_PSI, v],
+                                     length, width, corners_a)):
             ins[I_STATUS, v] = OFFROAD
         if ins[I_STATUS, v] != ACTIVE:
             fs[F_EXIT_TIME, v] = t_end

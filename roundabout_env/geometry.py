@@ -325,6 +325,25 @@ def _fillets(road: RoadConfig, radii: np.ndarray, lane_y: np.ndarray, r_outer: f
 
 
 @njit(cache=True)
+def arc_conflict_rows(sid: int) -> tuple[int, int]:
+    """Rows of the conflict table whose minor stream runs on segment ``sid``; -1 for none.
+
+    :func:`_conflicts` writes four rows per arm ``k``: ``4k`` the left entry arc crossing the
+    outer lane, ``4k + 1`` the left exit arc crossing it, ``4k + 2`` and ``4k + 3`` the merges
+    of the left and right entry arcs. Ring lanes and straight lines return ``(-1, -1)``.
+    """
+    if sid < 2:
+        return -1, -1
+    k, rest = divmod(sid - 2, 8)
+    kind, lane = divmod(rest, 2)
+    if kind == 1:  # entry arc
+        return (4 * k, 4 * k + 2) if lane == 0 else (4 * k + 3, -1)
+    if kind == 2 and lane == 0:  # left exit arc
+        return 4 * k + 1, -1
+    return -1, -1
+
+
+@njit(cache=True)
 def seg_pose(seg: np.ndarray, sid: int, s: float, e: float) -> tuple[float, float, float]:
     """World pose of the point at arc length ``s`` and lateral offset ``e`` on a segment.
 
@@ -418,39 +437,49 @@ def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: fl
         if not point_drivable(drivable, fillets, corners[q, 0], corners[q, 1]):
             return 0.0
     best = point_rect_distance(0.0, 0.0, x, y, psi, length, width) - drivable[DA_R_ISLAND]
+    half_diag = 0.5 * math.sqrt(length * length + width * width)
     for f in range(fillets.shape[0]):
-        d = point_rect_distance(fillets[f, FL_CX], fillets[f, FL_CY], x, y, psi, length,
-                                width) - fillets[f, FL_RAD]
-        best = min(best, d)
+        cx = fillets[f, FL_CX]
+        cy = fillets[f, FL_CY]
+        # No point of the footprint is nearer the disc than this: skip far fillets.
+        if math.sqrt((x - cx) ** 2 + (y - cy) ** 2) - half_diag - fillets[f, FL_RAD] >= best:
+            continue
+        best = min(best, point_rect_distance(cx, cy, x, y, psi, length, width)
+                   - fillets[f, FL_RAD])
     if best <= 0.0:
         return 0.0
     r_out = drivable[DA_R_OUTER]
     half = drivable[DA_HALF_ROAD]
     x_end = drivable[DA_X_END]
+    # Outer ring edge between the fillets of consecutive arms: angular ranges.
+    ring_lo = np.empty(N_ARMS)
+    ring_hi = np.empty(N_ARMS)
+    for k in range(N_ARMS):
+        entry = 2 * k
+        exit_next = 2 * ((k + 1) % N_ARMS) + 1
+        ring_lo[k] = math.atan2(fillets[entry, FL_CY], fillets[entry, FL_CX])
+        ring_hi[k] = math.atan2(fillets[exit_next, FL_CY], fillets[exit_next, FL_CX])
+    # Arm edges from the fillet tangent point to the arm end, in world coordinates.
+    edges = np.empty((fillets.shape[0], 4))
+    for f in range(fillets.shape[0]):
+        alpha = fillets[f, FL_ARM] * 0.5 * math.pi
+        side = fillets[f, FL_SIDE]
+        c = math.cos(alpha)
+        s = math.sin(alpha)
+        lx0 = fillets[f, FL_CX] * c + fillets[f, FL_CY] * s
+        edges[f, 0] = lx0 * c - side * half * s
+        edges[f, 1] = lx0 * s + side * half * c
+        edges[f, 2] = x_end * c - side * half * s
+        edges[f, 3] = x_end * s + side * half * c
     for q in range(4):
         px = corners[q, 0]
         py = corners[q, 1]
         theta = math.atan2(py, px)
         r = math.sqrt(px * px + py * py)
-        # Outer ring edge between the fillets of consecutive arms.
         for k in range(N_ARMS):
-            entry = 2 * k
-            exit_next = 2 * ((k + 1) % N_ARMS) + 1
-            lo = math.atan2(fillets[entry, FL_CY], fillets[entry, FL_CX])
-            hi = math.atan2(fillets[exit_next, FL_CY], fillets[exit_next, FL_CX])
-            if _angle_in(theta, lo, hi):
+            if _angle_in(theta, ring_lo[k], ring_hi[k]):
                 best = min(best, abs(r_out - r))
-        # Arm edges from the fillet tangent point to the arm end.
         for f in range(fillets.shape[0]):
-            alpha = fillets[f, FL_ARM] * 0.5 * math.pi
-            side = fillets[f, FL_SIDE]
-            c = math.cos(alpha)
-            s = math.sin(alpha)
-            # Tangent point of the fillet with the arm edge, in world coordinates.
-            lx0 = fillets[f, FL_CX] * c + fillets[f, FL_CY] * s
-            ax = lx0 * c - side * half * s
-            ay = lx0 * s + side * half * c
-            bx = x_end * c - side * half * s
-            by = x_end * s + side * half * c
-            best = min(best, point_segment_distance(px, py, ax, ay, bx, by))
+            best = min(best, point_segment_distance(px, py, edges[f, 0], edges[f, 1],
+                                                    edges[f, 2], edges[f, 3]))
     return max(best, 0.0)

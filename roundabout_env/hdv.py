@@ -34,11 +34,11 @@ from roundabout_env.geometry import (
     CF_MAJOR_S,
     CF_MAJOR_SEG,
     CF_MINOR_S,
-    CF_MINOR_SEG,
     ENTRY_LINE,
     RING,
     SEG_LEN,
     TWO_PI,
+    arc_conflict_rows,
     seg_of,
 )
 from roundabout_env.kernel_params import (
@@ -163,34 +163,44 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
     for v in range(fs.shape[1]):
         if ins[I_STATUS, v] != ACTIVE:
             continue
-        for kind in range(2):  # minor (arc) points first, then major (ring) points
-            col = CF_MINOR_SEG if kind == 0 else CF_MAJOR_SEG
-            col_s = CF_MINOR_S if kind == 0 else CF_MAJOR_S
-            for p in range(npieces[v]):
-                sid = int(pieces[v, p, PC_SEG])
-                s0 = pieces[v, p, PC_S0]
-                s1 = pieces[v, p, PC_S1]
-                cum = pieces[v, p, PC_CUM]
-                for c in range(n_c):
-                    if int(conflicts[c, col]) != sid:
-                        continue
-                    if kind == 1 and not math.isnan(d_minor[c, v]):
-                        continue
-                    target = d_minor if kind == 0 else d_major
-                    if not math.isnan(target[c, v]):
-                        continue
-                    sc = conflicts[c, col_s]
-                    if sid < 2:
-                        circ = TWO_PI * ring_radius[sid]
-                        ahead = (sc - s0) % circ
-                        if ahead <= s1 - s0:
-                            target[c, v] = cum + ahead
-                        elif p == 0:
-                            target[c, v] = ahead - circ
-                    elif s0 <= sc <= s1:
-                        target[c, v] = cum + sc - s0
-                    elif p == 0 and sc < s0:
-                        target[c, v] = sc - s0
+        # Minor (arc) points first: a point on a vehicle's arc makes it minor there.
+        for p in range(npieces[v]):
+            sid = int(pieces[v, p, PC_SEG])
+            first, second = arc_conflict_rows(sid)
+            for c in (first, second):
+                if c >= 0:
+                    d_minor[c, v] = _piece_distance(pieces, v, p, sid, conflicts[c, CF_MINOR_S],
+                                                    ring_radius)
+        for p in range(npieces[v]):
+            sid = int(pieces[v, p, PC_SEG])
+            if sid >= 2:
+                continue
+            for c in range(n_c):
+                if int(conflicts[c, CF_MAJOR_SEG]) == sid and math.isnan(d_minor[c, v]) \
+                        and math.isnan(d_major[c, v]):
+                    d_major[c, v] = _piece_distance(pieces, v, p, sid, conflicts[c, CF_MAJOR_S],
+                                                    ring_radius)
+
+
+@njit(cache=True)
+def _piece_distance(pieces: np.ndarray, v: int, p: int, sid: int, sc: float,
+                    ring_radius: np.ndarray) -> float:
+    """Distance from vehicle ``v`` to the point at ``sc`` on its piece ``p`` [m].
+
+    Measured as :func:`routes.path_distance` does; ``nan`` if the point is not on that piece.
+    """
+    s0 = pieces[v, p, PC_S0]
+    s1 = pieces[v, p, PC_S1]
+    cum = pieces[v, p, PC_CUM]
+    if sid < 2:
+        circ = TWO_PI * ring_radius[sid]
+        ahead = (sc - s0) % circ
+        if ahead <= s1 - s0:
+            return cum + ahead
+        return ahead - circ if p == 0 else math.nan
+    if s0 <= sc <= s1:
+        return cum + sc - s0
+    return sc - s0 if p == 0 and sc < s0 else math.nan
 
 
 @njit(cache=True)
