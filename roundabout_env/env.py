@@ -14,7 +14,8 @@ from roundabout_env.config import Params
 from roundabout_env.dynamics import Controls, lane_change_mask, step
 from roundabout_env.geometry import STAGE_NAMES
 from roundabout_env.observations import observation_bounds, observe
-from roundabout_env.rewards import interim_rewards, reward_weights
+from roundabout_env.rewards import interim_rewards, paper_rewards, reward_weights
+from roundabout_env.safety import assess
 from roundabout_env.scenarios import initial_state, make_params, n_agents
 from roundabout_env.state import (
     ACTIVE,
@@ -73,7 +74,10 @@ class RoundaboutParallelEnv(ParallelEnv):
     """Dual-lane roundabout with CAV agents ``cav_0 ...``; HDVs are part of the world.
 
     Observations follow :mod:`roundabout_env.observations`; actions
-    :mod:`roundabout_env.actions`; rewards :mod:`roundabout_env.rewards`. An agent is
+    :mod:`roundabout_env.actions`. Rewards (``reward_model``): by default each agent's
+    credit from the paper's reward (:func:`roundabout_env.rewards.paper_rewards` on the
+    :func:`roundabout_env.safety.assess` of the new state, Shapley allocation by default);
+    ``reward_model="interim"`` gives :func:`roundabout_env.rewards.interim_rewards`. An agent is
     terminated when it exits, collides or leaves the road, and every agent is truncated at
     ``time_limit``. In the ``demand`` scenario agents appear when their vehicle enters the
     map; stretches with no live CAV but more to come are simulated at once (idle CAV
@@ -195,8 +199,7 @@ class RoundaboutParallelEnv(ParallelEnv):
         after = step(before, controls, self.params, self._rng)
         live = self.agents
         slots = self._slots_of(live)
-        rew = interim_rewards(before.f, before.i, after.f, after.i, slots,
-                              self._reward_weights, self.params.dynamics.v_des).tolist()
+        rew = self._rewards(before, after, slots)
         done = (after.i[I_STATUS, slots] != ACTIVE).tolist()
         out_of_time = after.t >= self.params.scenario.time_limit - 1e-9
         rewards = dict(zip(live, rew, strict=True))
@@ -227,6 +230,16 @@ class RoundaboutParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
+
+    def _rewards(self, before: WorldState, after: WorldState, slots: np.ndarray) -> list[float]:
+        if slots.size == 0:
+            return []
+        if self.params.reward.reward_model == "interim":
+            return interim_rewards(before.f, before.i, after.f, after.i, slots,
+                                   self._reward_weights, self.params.dynamics.v_des).tolist()
+        report = assess(after, self.params)
+        return paper_rewards(before, after, slots, self.params, report.i, report.j, report.q,
+                             report.kind, report.phi_c2b).tolist()
 
     def _fast_forward(self) -> None:
         """Step the world with idle commands until a CAV appears or time runs out."""

@@ -30,13 +30,11 @@ under the C2B limit).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from numba import njit
 
-from roundabout_env.config import Params, _non_negative, _positive, _require
+from roundabout_env.config import PaperRewardConfig, Params
 from roundabout_env.credit import CREDIT_METHODS, allocate
 from roundabout_env.geometry import CF_X, CF_Y, RING
 from roundabout_env.shapes import rect_distance
@@ -128,91 +126,6 @@ def interim_rewards(f_before: np.ndarray, i_before: np.ndarray, f_after: np.ndar
 
 _W_C2C, _W_C2H, _W_C2B, _W_C2B_CAP, _W_TERMINAL, _W_V, _W_P, _W_PROGRESS, _W_A, _W_PHI, \
     _W_JERK, _W_POSITION, _W_TRANS, _W_EXIT = range(14)
-
-
-@dataclass(frozen=True)
-class PaperRewardConfig:
-    """Weights of the paper's reward (Sec. III-D), cooperation and credit allocation.
-
-    The paper prints the structure but no values; the defaults are this project's choices,
-    scaled so that a CAV driving well (near ``v_des``, centred, smooth, no close pair) earns
-    about 0 per step, a C2C pair at its safe distance (``Q_cc`` about 0.5 with the default
-    :class:`~roundabout_env.config.SafetyConfig` weights) costs about as much per step as
-    standing still (``w_v v_des^2 = 0.72``), and the terminal terms match the interim
-    reward's (10 for a crash, 5 for reaching the exit). All rewards are dimensionless.
-    """
-
-    w_c2c: float = 1.0
-    """``w_c2c``: weight of the summed C2C pair risks ``Q_cc`` of a vehicle [-]."""
-    w_c2h: float = 1.0
-    """``w_c2h``: weight of the summed C2H pair risks ``Q_ch`` of a vehicle [-]."""
-    w_c2b: float = 1.0
-    """``w_c2b``: weight of the C2B penalty ``phi_c2b`` (itself in ``[-beta_c2b, 0]`` when
-    finite) [-]."""
-    c2b_violation_penalty: float = 10.0
-    """Finite magnitude standing in for ``phi_c2b = -inf`` (footprint at or under the C2B
-    limit), so rewards stay finite: the term is then ``-w_c2b * c2b_violation_penalty`` [-].
-    Keep it above ``beta_c2b`` so a violation costs more than any finite ``phi_c2b``."""
-    terminal_penalty: float = 10.0
-    """Subtracted from ``Q_safety`` in the step a vehicle collides or leaves the road (not
-    printed: the paper's MCTS prunes such nodes, but the env terminates the vehicle and a
-    learner must see the crash); 0 gives the printed reward [-]."""
-    w_v: float = 0.02
-    """``w_v``: weight of the speed error ``(v - v_des)^2`` [s^2/m^2]."""
-    w_p: float = 0.05
-    """``w_p``: weight of the path error ``|p - p_ref|^2 = e^2``, ``e`` the lateral offset from
-    the centreline of the current lane of the route [1/m^2]."""
-    w_progress: float = 0.0
-    """Reward per ``v_des * dt`` metres driven along the route in the step (not printed;
-    0 gives the printed ``Q_eff``) [-]."""
-    w_a: float = 0.02
-    """``w_a``: weight of the squared acceleration ``a^2`` [s^4/m^2]."""
-    w_phi: float = 0.2
-    """``w_phi``: weight of the squared relative heading rate ``phi_dot^2`` [s^2/rad^2]."""
-    w_jerk: float = 0.0
-    """Weight of the squared jerk ``((a_t - a_{t-1}) / dt)^2`` (not printed; 0 gives the
-    printed ``Q_comfort``) [s^6/m^2]."""
-    w_position: float = 0.1
-    """``Q_position``: cost per step of circulating in a ring lane other than the one the
-    route leaves from (``lane != plan_lane``) [-]."""
-    w_trans: float = 0.5
-    """``w_trans``: cost of a granted lane change (``|delta|^2 = 1``) [-]."""
-    w_exit: float = 5.0
-    """``Q_exit``: reward in the step the vehicle leaves at the end of its route [-]."""
-    lambda_cav: float = 0.5
-    """Cooperation coefficient ``lambda`` of the CAVs (fixed, in ``[0, 1]``): each other
-    group member's outcome weighs half the CAV's own. Between selfish (0) and a plain team
-    average (1), and above the HDVs' 0.4, since CAVs cooperate by design [-]."""
-    lambda_hdv: float = 0.4
-    """Cooperation coefficient of HDVs, the paper's estimate for human drivers [-]."""
-    w_coalition: float = 1.0
-    """Weight of a C2C pair risk in the coalition game: ``w_ij = -w_coalition * Q_cc(i, j)``
-    counts when both CAVs are in the coalition (:func:`interaction_matrix`) [-]."""
-    distance_floor: float = 1.0
-    """``distance_weighted`` credit: distances below this count as this [m]."""
-    credit_method: str = "shapley"
-    """Default credit allocation: ``"shapley"``, ``"equal"`` or ``"distance_weighted"``."""
-
-    def __post_init__(self) -> None:
-        _non_negative(self, "w_c2c", "w_c2h", "w_c2b", "terminal_penalty", "w_v", "w_p",
-                      "w_progress", "w_a", "w_phi", "w_jerk", "w_position", "w_trans",
-                      "w_exit", "lambda_cav", "lambda_hdv", "w_coalition")
-        _positive(self, "c2b_violation_penalty", "distance_floor")
-        for name in ("lambda_cav", "lambda_hdv"):
-            value = getattr(self, name)
-            _require(value <= 1, name, value, "a cooperation coefficient in [0, 1]")
-        _require(self.credit_method in CREDIT_METHODS, "credit_method", self.credit_method,
-                 f"one of {CREDIT_METHODS}")
-
-    @cached_property
-    def vector(self) -> np.ndarray:
-        """The read-only float64 weights the reward kernels index (computed once)."""
-        out = np.array([self.w_c2c, self.w_c2h, self.w_c2b, self.c2b_violation_penalty,
-                        self.terminal_penalty, self.w_v, self.w_p, self.w_progress, self.w_a,
-                        self.w_phi, self.w_jerk, self.w_position, self.w_trans, self.w_exit],
-                       dtype=np.float64)
-        out.setflags(write=False)
-        return out
 
 
 _DEFAULT = PaperRewardConfig()
@@ -689,7 +602,7 @@ def paper_rewards(before: WorldState, after: WorldState, slots: np.ndarray, para
         phi_c2b: see :func:`q_safety`.
         method: ``"shapley"``, ``"equal"`` or ``"distance_weighted"``; ``None`` takes
             ``config.credit_method``.
-        config: weights (defaults when ``None``).
+        config: weights (``params.paper_reward`` when ``None``).
 
     Returns:
         ``[A]`` float64 credits, in the order of ``slots``.
@@ -698,7 +611,7 @@ def paper_rewards(before: WorldState, after: WorldState, slots: np.ndarray, para
         ValueError: an unknown method, slots that are not distinct CAVs active at the start
             of the step, malformed pair inputs, or worlds with different slot counts.
     """
-    cfg = _config(config)
+    cfg = params.paper_reward if config is None else config
     method = cfg.credit_method if method is None else method
     if method not in CREDIT_METHODS:
         raise ValueError(f"unknown credit method {method!r}; expected one of {CREDIT_METHODS}")

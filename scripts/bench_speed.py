@@ -1,7 +1,9 @@
 """Speed benchmarks (not timed tests); each prints one JSON line last.
 
 ``python scripts/bench_speed.py env``: PettingZoo env steps per second on ``case2`` with
-random discrete actions (observations, rewards and infos included; resets counted in; the
+random discrete actions, with the default paper reward (which runs ``safety.assess`` every
+step) and with ``reward_model="interim"`` (observations, rewards and infos included; resets
+counted in; the
 numba compile or cache-load time is measured apart), the world state copy time, and, when
 ``highway-env`` is installed (``pip install -e ".[bench]"``), highway-env's ``roundabout-v0``
 with random actions side by side, compared as simulated seconds per wall-clock second. The
@@ -12,7 +14,8 @@ horizon 8) on Case 2 states with all 4 CAVs and 4 HDVs on the road, sampled alon
 driven by the IDM reference decisions, with its parts: the nominal prediction (8
 ``step_kernel`` calls) and, inside each step, the route pieces and conflict distances
 (``_paths``) and the driver decisions (``_paths`` plus the driver model of every vehicle);
-the 8 C2B distances; and the HDV uncertainty growth ratios outer / inner lane at 12 s.
+the 8 C2B distances; the HDV uncertainty growth ratios outer / inner lane at 12 s; and
+the exact Shapley credit for 8 CAVs (``scripts/bench_credit.py``).
 """
 
 from __future__ import annotations
@@ -35,11 +38,11 @@ def _pin_one_core() -> None:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 
 
-def _ours(steps: int, repeats: int, seed: int) -> dict[str, Any]:
+def _ours(steps: int, repeats: int, seed: int, reward_model: str) -> dict[str, Any]:
     t0 = time.perf_counter()
     import roundabout_env
 
-    env = roundabout_env.parallel_env("case2")
+    env = roundabout_env.parallel_env("case2", reward_model=reward_model)
     env.reset(seed=seed)
     env.step(dict.fromkeys(env.agents, 7))
     compile_s = time.perf_counter() - t0
@@ -104,7 +107,11 @@ def _highway(steps: int, repeats: int, seed: int) -> dict[str, Any] | None:
 
 def bench_env(args: argparse.Namespace) -> dict[str, Any]:
     """Env throughput, state copy time and the highway-env comparison."""
-    out = _ours(args.steps, args.repeats, args.seed)
+    out = _ours(args.steps, args.repeats, args.seed, "paper")
+    interim = _ours(args.steps, args.repeats, args.seed, "interim")
+    out["reward_model"] = "paper"
+    out.update({f"interim_reward_{k}": v for k, v in interim.items()
+                if k in ("env_steps_per_s", "env_steps_per_s_runs", "sim_s_per_wall_s")})
     hw = _highway(args.highway_steps, args.repeats, args.seed)
     if hw is None:
         out["highway_env"] = "not installed (pip install -e '.[bench]')"
@@ -112,6 +119,8 @@ def bench_env(args: argparse.Namespace) -> dict[str, Any]:
         out.update(hw)
         out["ratio_sim_s_per_wall_s"] = round(
             out["sim_s_per_wall_s"] / hw["highway_env_sim_s_per_wall_s"], 1)
+        out["interim_reward_ratio_sim_s_per_wall_s"] = round(
+            out["interim_reward_sim_s_per_wall_s"] / hw["highway_env_sim_s_per_wall_s"], 1)
     return out
 
 
@@ -186,6 +195,10 @@ def bench_safety(args: argparse.Namespace) -> dict[str, Any]:
                   for th in (0.0, math.pi / 4)]
         out[f"uncertainty_ratio_{name}_12s"] = round(statistics.mean(ratios), 3)
     out["target_assess_median_us"] = 50.0
+    from bench_credit import shapley_benchmark  # scripts/ is on the path of a script
+
+    out.update(shapley_benchmark(n_cavs=8))
+    out["target_shapley8_median_us"] = 200.0
     return out
 
 

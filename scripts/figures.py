@@ -10,8 +10,8 @@
   ``w1 r_inst(d, d_safe)`` over the vehicles on the road (``w1 = w1_cc`` against CAVs,
   ``w1_ch`` against HDVs).
 * ``hdv_uncertainty.png``: standard deviation of the HDV prediction over a 12 s horizon,
-  inner vs outer lane, radial and angular, away from exits, with 75%-125% bands; in units of
-  the base ``sigma_r`` and ``sigma_theta`` at 1 s.
+  inner vs outer lane, radial [m] and angular [rad], half-way between exits (with 75%-125%
+  bands) and at an exit.
 
 The last line on stdout is JSON with the outer/inner ratios at 12 s.
 """
@@ -131,34 +131,40 @@ def risk_heatmap(params: Params, path: Path, seed: int, seconds: float) -> None:
 
 
 def hdv_uncertainty(params: Params, path: Path) -> dict[str, float]:
-    """Paper Fig. 4; returns the outer/inner ratios at 12 s."""
+    """Paper Fig. 4 in physical units; returns the stds and outer/inner ratios at 12 s."""
     import matplotlib.pyplot as plt
 
-    sc = params.safety
     t = np.linspace(0.0, 12.0, 121)
-    theta = math.pi / 4  # half-way between two arms: no exit amplification to speak of
-    std = {(lane, k): np.array([math.sqrt(hdv_covariance(x, lane, theta, params)[k, k])
-                                for x in t]) / base
-           for lane in (0, 1) for k, base in ((0, sc.sigma_r), (1, sc.sigma_theta))}
+    places = (("between exits", math.pi / 4, "-"), ("at an exit", 0.0, "--"))
+    std = {(lane, k, where): np.array([math.sqrt(hdv_covariance(x, lane, theta, params)[k, k])
+                                       for x in t])
+           for lane in (0, 1) for k in (0, 1) for where, theta, _ in places}
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharex=True)
-    for ax, k, name in ((axes[0], 0, "radial"), (axes[1], 1, "angular")):
+    for ax, k, name, unit in ((axes[0], 0, "radial", "m"), (axes[1], 1, "angular", "rad")):
         for lane, colour, label in ((1, "tab:red", "outer lane"), (0, "tab:green", "inner lane")):
-            s = std[(lane, k)]
-            ax.plot(t, s, color=colour, label=label)
-            ax.fill_between(t, 0.75 * s, 1.25 * s, color=colour, alpha=0.2)
+            for where, _, style in places:
+                s = std[(lane, k, where)]
+                ax.plot(t, s, color=colour, ls=style, label=f"{label}, {where}")
+                if style == "-":
+                    ax.fill_between(t, 0.75 * s, 1.25 * s, color=colour, alpha=0.2)
         ax.set_title(f"{name} prediction std")
         ax.set_xlabel("prediction horizon [s]")
-        ax.set_ylabel(f"std / sigma_{'r' if k == 0 else 'theta'} [-]")
-        ax.legend(fontsize=8)
-    fig.suptitle("HDV uncertainty growth, inner vs outer lane (Fig. 4)", fontsize=10)
+        ax.set_ylabel(f"std [{unit}]")
+        ax.legend(fontsize=7)
+    fig.suptitle("HDV uncertainty growth, inner vs outer lane, 75%-125% bands (Fig. 4)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
-    return {"radial_outer_12s": float(std[(1, 0)][-1]), "radial_inner_12s": float(std[(0, 0)][-1]),
-            "angular_outer_12s": float(std[(1, 1)][-1]),
-            "angular_inner_12s": float(std[(0, 1)][-1]),
-            "radial_ratio_12s": float(std[(1, 0)][-1] / std[(0, 0)][-1]),
-            "angular_ratio_12s": float(std[(1, 1)][-1] / std[(0, 1)][-1])}
+    out = {}
+    for k, name in ((0, "radial"), (1, "angular")):
+        for where, _, _ in places:
+            tag = where.replace(" ", "_")
+            outer, inner = std[(1, k, where)][-1], std[(0, k, where)][-1]
+            out[f"{name}_{tag}_outer_12s"] = float(outer)
+            out[f"{name}_{tag}_inner_12s"] = float(inner)
+            out[f"{name}_{tag}_ratio_12s"] = float(outer / inner)
+    return out
 
 
 def main(argv: list[str] | None = None) -> None:

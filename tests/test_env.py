@@ -157,3 +157,27 @@ def test_demand_agents_appear_over_time():
         obs, *_ = env.step(planner.act(obs, env.snapshot()))
         seen |= set(env.agents)
     assert seen == set(env.possible_agents)
+
+
+def test_rewards_follow_the_reward_model():
+    from roundabout_env.rewards import interim_rewards, paper_rewards, reward_weights
+    from roundabout_env.safety import assess
+
+    for model in ("paper", "interim"):
+        env = roundabout_env.parallel_env("case2", reward_model=model)
+        env.reset(seed=6)
+        before = env.world.copy()
+        live = list(env.agents)
+        slots = np.array([env.snapshot().slot(a) for a in live])
+        _, rewards, *_ = env.step(dict.fromkeys(live, 8))
+        after = env.world
+        if model == "paper":
+            rep = assess(after, env.params)
+            expected = paper_rewards(before, after, slots, env.params, rep.i, rep.j, rep.q,
+                                     rep.kind, rep.phi_c2b)
+        else:
+            expected = interim_rewards(before.f, before.i, after.f, after.i, slots,
+                                       reward_weights(env.params), env.params.dynamics.v_des)
+        assert [rewards[a] for a in live] == expected.tolist()
+    with pytest.raises(ValueError, match="reward_model"):
+        roundabout_env.parallel_env("case2", reward_model="sparse")
