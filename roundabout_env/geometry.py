@@ -471,6 +471,12 @@ def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: fl
         edges[f, 1] = lx0 * s + side * half * c
         edges[f, 2] = x_end * c - side * half * s
         edges[f, 3] = x_end * s + side * half * c
+    # Edges farther from the centre than the best so far plus the footprint's reach cannot
+    # be nearer any corner.
+    near = np.empty(fillets.shape[0], dtype=np.bool_)
+    for f in range(fillets.shape[0]):
+        near[f] = point_segment_distance(x, y, edges[f, 0], edges[f, 1], edges[f, 2],
+                                         edges[f, 3]) - half_diag < best
     for q in range(4):
         px = corners[q, 0]
         py = corners[q, 1]
@@ -480,6 +486,7 @@ def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: fl
             if _angle_in(theta, ring_lo[k], ring_hi[k]):
                 best = min(best, abs(r_out - r))
         for f in range(fillets.shape[0]):
-            best = min(best, point_segment_distance(px, py, edges[f, 0], edges[f, 1],
-                                                    edges[f, 2], edges[f, 3]))
+            if near[f]:
+                best = min(best, point_segment_distance(px, py, edges[f, 0], edges[f, 1],
+                                                        edges[f, 2], edges[f, 3]))
     return max(best, 0.0)

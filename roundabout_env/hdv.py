@@ -175,11 +175,23 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
             sid = int(pieces[v, p, PC_SEG])
             if sid >= 2:
                 continue
+            # Ring points are matched modulo the circumference: reduce the piece start once.
+            circ = TWO_PI * ring_radius[sid]
+            s0 = pieces[v, p, PC_S0]
+            s0_mod = s0 % circ
+            span = pieces[v, p, PC_S1] - s0
+            cum = pieces[v, p, PC_CUM]
             for c in range(n_c):
-                if int(conflicts[c, CF_MAJOR_SEG]) == sid and math.isnan(d_minor[c, v]) \
-                        and math.isnan(d_major[c, v]):
-                    d_major[c, v] = _piece_distance(pieces, v, p, sid, conflicts[c, CF_MAJOR_S],
-                                                    ring_radius)
+                if int(conflicts[c, CF_MAJOR_SEG]) != sid or not math.isnan(d_minor[c, v]) \
+                        or not math.isnan(d_major[c, v]):
+                    continue
+                ahead = conflicts[c, CF_MAJOR_S] - s0_mod  # both in [0, circ) up to rounding
+                if ahead < 0.0:
+                    ahead += circ
+                if ahead <= span:
+                    d_major[c, v] = cum + ahead
+                elif p == 0:
+                    d_major[c, v] = ahead - circ
 
 
 @njit(cache=True)
