@@ -131,6 +131,11 @@ _W_C2C, _W_C2H, _W_C2B, _W_C2B_CAP, _W_TERMINAL, _W_V, _W_P, _W_PROGRESS, _W_A, 
 _DEFAULT = PaperRewardConfig()
 
 
+def _weights(params: Params, config: PaperRewardConfig | None) -> np.ndarray:
+    """The weight vector of ``config``, or of ``params.paper_reward`` when ``None``."""
+    return (params.paper_reward if config is None else config).vector
+
+
 def _config(config: PaperRewardConfig | None) -> PaperRewardConfig:
     return _DEFAULT if config is None else config
 
@@ -332,7 +337,7 @@ def q_eff(before: WorldState, after: WorldState, params: Params,
         before: world at the start of the step.
         after: world at its end.
         params: world parameters (``v_des`` [m/s], ``dt`` [s]).
-        config: weights (defaults when ``None``).
+        config: weights (``params.paper_reward`` when ``None``).
 
     Returns:
         ``[V]`` float64, 0 for slots not active at the start of the step.
@@ -340,7 +345,7 @@ def q_eff(before: WorldState, after: WorldState, params: Params,
     _worlds_checked(before, after)
     d = params.dynamics
     out = np.empty(before.n)
-    _eff_kernel(before.f, before.i, after.f, _config(config).vector, d.v_des, d.dt, out)
+    _eff_kernel(before.f, before.i, after.f, _weights(params, config), d.v_des, d.dt, out)
     return out
 
 
@@ -358,14 +363,14 @@ def q_comfort(before: WorldState, after: WorldState, params: Params,
         before: world at the start of the step.
         after: world at its end.
         params: world parameters (``dt`` [s]).
-        config: weights (defaults when ``None``).
+        config: weights (``params.paper_reward`` when ``None``).
 
     Returns:
         ``[V]`` float64, 0 for slots not active at the start of the step.
     """
     _worlds_checked(before, after)
     out = np.empty(before.n)
-    _comfort_kernel(before.f, before.i, after.f, _config(config).vector, params.dynamics.dt,
+    _comfort_kernel(before.f, before.i, after.f, _weights(params, config), params.dynamics.dt,
                     out)
     return out
 
@@ -414,7 +419,7 @@ def reward_components(before: WorldState, after: WorldState, params: Params,
         pair_q: see :func:`q_safety`.
         pair_kind: see :func:`q_safety`.
         phi_c2b: see :func:`q_safety`.
-        config: weights (defaults when ``None``).
+        config: weights (``params.paper_reward`` when ``None``).
 
     Returns:
         ``[N_COMPONENTS, V]`` float64, rows :data:`C_SAFETY`, :data:`C_EFF`,
@@ -425,7 +430,7 @@ def reward_components(before: WorldState, after: WorldState, params: Params,
     phi = _phi_checked(before.n, phi_c2b)
     d = params.dynamics
     return _components_kernel(before.f, before.i, after.f, after.i, pi, pj, q, kind, phi,
-                              _config(config).vector, d.v_des, d.dt)
+                              _weights(params, config), d.v_des, d.dt)
 
 
 def cooperation_coefficients(is_cav: np.ndarray,
