@@ -222,8 +222,3 @@ def _demand_state(params: Params, rng: np.random.Generator, geo: Geometry) -> Wo
             st.i[I_AGENT, v] = agent
             agent += 1
     return st
-
-
-def scenario_summary(params: Params) -> dict[str, Any]:
-    """A JSON-ready description of the scenario settings (for records)."""
-    return {k: getattr(params.scenario, k) for k in params.scenario.__dataclass_fields__}

@@ -110,6 +110,7 @@ def test_observations_infos_and_masks():
         # Every CAV starts on an entry lane: no lane change is possible there.
         assert info["action_mask"].tolist() == [0] * 5 + [1] * 5 + [0] * 5
         assert info["stage"] == "entry_line" and info["status"] == "active"
+        assert np.array_equal(env.action_masks([a])[0], info["action_mask"])
         assert math.isclose(obs[a][3], info["speed"] / 10.0, rel_tol=1e-6)
     state = env.state()
     assert env.state_space.contains(state)
