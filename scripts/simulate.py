@@ -2,12 +2,13 @@
 
 Example::
 
-    python scripts/simulate.py --scenario case2 --episodes 20 --seed 0 --gif case2.gif
+    python scripts/simulate.py --scenario case2 --episodes 20 --seed 0 --gif case2.gif \
+        --summary case2_summary.json
 
 CAVs are driven by the noise-free human-driver model (``baselines.idm.IdmPlanner``) until
 the planners land. Episode ``i`` uses the seed ``episode_seed(seed, i)``. A progress bar goes
 to stderr; with ``--out`` every episode's metrics are appended to a JSONL file as soon as it
-ends; the last line on stdout is the JSON summary of the run.
+ends; the last line on stdout is the JSON summary of the run (also written to ``--summary``).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--action-type", default="discrete", choices=["discrete", "continuous"])
     parser.add_argument("--gif", type=Path, help="write a GIF of the first episode here")
     parser.add_argument("--out", type=Path, help="append per-episode metrics (JSONL) here")
+    parser.add_argument("--summary", type=Path, help="also write the run summary (JSON) here")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -54,6 +56,8 @@ def main(argv: list[str] | None = None) -> None:
     summary = {"scenario": args.scenario, "seed": args.seed, **aggregate(summaries)}
     if args.gif is not None:
         summary["gif"] = str(args.gif)
+    if args.summary is not None:
+        args.summary.write_text(json.dumps(summary, indent=2) + "\n")
     sys.stdout.write(json.dumps(summary) + "\n")
 
 

@@ -53,15 +53,17 @@ def test_continuous_idm_matches_its_lane():
 
 def test_simulate_script_writes_summary_gif_and_jsonl(tmp_path):
     pytest.importorskip("pygame")
-    gif, out = tmp_path / "c.gif", tmp_path / "eps.jsonl"
+    gif, out, summ = tmp_path / "c.gif", tmp_path / "eps.jsonl", tmp_path / "summary.json"
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--scenario",
                            "case1", "--episodes", "2", "--seed", "3", "--gif", str(gif),
-                           "--out", str(out)], capture_output=True, text=True, check=True,
-                          cwd=ROOT, env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
+                           "--out", str(out), "--summary", str(summ)],
+                          capture_output=True, text=True, check=True, cwd=ROOT,
+                          env={**os.environ, "SDL_VIDEODRIVER": "dummy"})
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
     assert summary["episodes"] == 2 and summary["scenario"] == "case1"
     assert set(summary) >= {"collision_rate", "pet_violation_rate", "exit_share", "avg_speed",
                             "mean_deviation"}
     assert gif.stat().st_size > 0
+    assert json.loads(summ.read_text()) == summary
     lines = out.read_text().splitlines()
     assert [json.loads(x)["episode"] for x in lines] == [0, 1]
