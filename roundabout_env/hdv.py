@@ -129,6 +129,25 @@ def lane_keeper(e: float, phi: float, v: float, kp: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def exit_proximity(theta: float, sigma: float) -> float:
+    """``sum_k exp(-dtheta_k^2 / (2 sigma^2))`` over the four exits (the arm axes) [-].
+
+    The exit term of ``M_exit``; shared by the simulated HDV noise and the predicted HDV
+    covariance (``safety_hdv.py``).
+
+    Args:
+        theta: polar angle of the position [rad].
+        sigma: angular range ``sigma_exit`` [rad].
+    """
+    acc = 0.0
+    two_s2 = 2.0 * sigma * sigma
+    for k in range(4):
+        d = (theta - k * 0.5 * math.pi + math.pi) % TWO_PI - math.pi
+        acc += math.exp(-d * d / two_s2)
+    return acc
+
+
+@njit(cache=True)
 def noise_scales(lane: int, x: float, y: float, kp: np.ndarray) -> tuple[float, float]:
     """Lane-specific, exit-amplified noise scales ``(accel [m/s^2], yaw rate [rad/s])``.
 
@@ -136,11 +155,7 @@ def noise_scales(lane: int, x: float, y: float, kp: np.ndarray) -> tuple[float, 
     standard normal draw. ``M_exit = 1 + xi sum_k exp(-dtheta_k^2 / (2 sigma_exit^2))`` over
     the four arm angles.
     """
-    theta = math.atan2(y, x)
-    amp = 1.0
-    for k in range(4):
-        d = (theta - k * 0.5 * math.pi + math.pi) % TWO_PI - math.pi
-        amp += kp[P_EXIT_GAIN] * math.exp(-d * d / (2.0 * kp[P_EXIT_SIGMA] ** 2))
+    amp = 1.0 + kp[P_EXIT_GAIN] * exit_proximity(math.atan2(y, x), kp[P_EXIT_SIGMA])
     if lane == 0:
         return kp[P_MULT_V_IN] * amp, kp[P_MULT_PHI_IN] * amp
     return kp[P_MULT_V_OUT] * amp, kp[P_MULT_PHI_OUT] * amp

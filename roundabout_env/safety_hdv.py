@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit
 
 from roundabout_env.dynamics import _geometry_arrays, step_kernel
+from roundabout_env.hdv import exit_proximity
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety_params import (
     S_DETERMINISTIC,
@@ -63,18 +64,6 @@ if TYPE_CHECKING:
     from roundabout_env.config import Params
     from roundabout_env.state import WorldState
 
-TWO_PI = 2.0 * math.pi
-
-
-@njit(cache=True)
-def exit_proximity(theta: float, sp: np.ndarray) -> float:
-    """``sum_k exp(-dtheta_k^2 / (2 sigma_exit^2))`` over the four exits (arm axes) [-]."""
-    acc = 0.0
-    two_s2 = 2.0 * sp[S_EXIT_SIGMA] ** 2
-    for k in range(4):
-        d = (theta - k * 0.5 * math.pi + math.pi) % TWO_PI - math.pi
-        acc += math.exp(-d * d / two_s2)
-    return acc
 
 
 @njit(cache=True)
@@ -102,7 +91,7 @@ def covariance_one(t: float, lane: int, theta: float, sp: np.ndarray, out: np.nd
     c_rv = max(-cap_rv, min(cap_rv, sp[S_RHO_RV] * sp[S_SIG_R] * sp[S_SIG_V] * t))
     c_tp = max(-cap_tp, min(cap_tp, sp[S_RHO_THPHI] * sp[S_SIG_TH] * sp[S_SIG_PHI] * t))
     m0 = S_M_INNER if lane == 0 else S_M_OUTER
-    g = sp[S_EXIT_GAIN] * exit_proximity(theta, sp)
+    g = sp[S_EXIT_GAIN] * exit_proximity(theta, sp[S_EXIT_SIGMA])
     s_r = _scale(sp, m0, g, 0)
     s_th = _scale(sp, m0, g, 1)
     s_v = _scale(sp, m0, g, 2)
