@@ -208,25 +208,25 @@ class RoundaboutParallelEnv(ParallelEnv):
         if out_of_time:
             truncations.update((a, False) for a, d in terminations.items() if d)
         self._world = after
+        obs = self._observe(live, slots)
+        infos = self._infos(live, slots)
         new: list[str] = []
         if self._pending:
             if not out_of_time and all(done):
-                self._fast_forward()
+                self._fast_forward()  # the live agents' records above are from `after`
             new = [a for a in self._live_agents() if a not in terminations]
             self._pending = bool(np.any((self._world.i[I_IS_CAV] == 1)
                                         & (self._world.i[I_STATUS] == WAITING)))
-        for a in new:
-            rewards[a] = 0.0
-            terminations[a] = False
-            truncations[a] = False
-        agents = live + new
-        all_slots = np.concatenate([slots, self._slots_of(new)]) if new else slots
-        obs = self._observe(agents, all_slots)
-        infos = self._infos(agents, all_slots)
-        if not out_of_time and (new or any(done)):
-            self.agents = [a for a, d in zip(live, done, strict=True) if not d] + new
-        elif out_of_time:
-            self.agents = []
+        if new:
+            new_slots = self._slots_of(new)
+            obs.update(self._observe(new, new_slots))
+            infos.update(self._infos(new, new_slots))
+            for a in new:
+                rewards[a] = 0.0
+                terminations[a] = False
+                truncations[a] = self._world.t >= self.params.scenario.time_limit - 1e-9
+        if new or any(done) or out_of_time:
+            self.agents = [a for a in live + new if not (terminations[a] or truncations[a])]
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
