@@ -83,8 +83,8 @@ class RoundaboutParallelEnv(ParallelEnv):
     map; stretches with no live CAV but more to come are simulated at once (idle CAV
     commands are irrelevant then), so ``agents`` is empty only at the end.
 
-    ``infos[agent]`` holds ``action_mask`` (``[15]`` int8, discrete type: lane-change actions
-    masked where ``LC`` would refuse them), and the per-step figures ``t``, ``speed``,
+    ``infos[agent]`` holds, with discrete actions, ``action_mask`` (``[15]`` int8, lane-change
+    actions masked where ``LC`` would refuse them), and the per-step figures ``t``, ``speed``,
     ``accel``, ``yaw_rate``, ``lateral_offset``, ``stage``, ``lane``, ``lane_change``
     (``"granted"``, ``"refused"`` or ``"none"``) and ``status``.
     """
@@ -168,6 +168,13 @@ class RoundaboutParallelEnv(ParallelEnv):
         """Start an episode; ``seed`` seeds the episode generator (kept across resets)."""
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
+        if seed is not None:
+            # Seed every agent's spaces too, so that agents that appear later sample alike in
+            # two envs reset with the same seed.
+            for k, agent in enumerate(self.possible_agents):
+                space_seed = int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+                self._act_spaces[agent].seed(space_seed)
+                self._obs_spaces[agent].seed(space_seed)
         world = initial_state(self.params, self._rng)
         for slot in np.flatnonzero(world.i[I_AGENT] >= 0):
             self._slots[world.i[I_AGENT, slot]] = slot
@@ -305,18 +312,22 @@ class RoundaboutParallelEnv(ParallelEnv):
         if not agents:
             return {}
         world = self.world
-        masks = self._masks(slots)
+        masks = self._masks(slots) if self.action_type == "discrete" else None
         f = world.f[:, slots]
         i = world.i[:, slots]
         rows = zip(f[F_V].tolist(), f[F_ACCEL].tolist(), f[F_YAW_RATE].tolist(),
                    f[F_E].tolist(), i[I_STAGE].tolist(), i[I_LANE].tolist(),
                    i[I_LC_RESULT].tolist(), i[I_STATUS].tolist(), strict=True)
         t = world.t
-        return {a: {"action_mask": masks[k], "t": t, "speed": speed, "accel": accel,
-                    "yaw_rate": yaw, "lateral_offset": e, "stage": STAGE_NAMES[stage],
-                    "lane": lane, "lane_change": _LC_NAMES[lc], "status": STATUS_NAMES[status]}
-                for k, (a, (speed, accel, yaw, e, stage, lane, lc, status))
-                in enumerate(zip(agents, rows, strict=True))}
+        out = {a: {"t": t, "speed": speed, "accel": accel, "yaw_rate": yaw,
+                   "lateral_offset": e, "stage": STAGE_NAMES[stage], "lane": lane,
+                   "lane_change": _LC_NAMES[lc], "status": STATUS_NAMES[status]}
+               for a, (speed, accel, yaw, e, stage, lane, lc, status)
+               in zip(agents, rows, strict=True)}
+        if masks is not None:
+            for k, a in enumerate(agents):
+                out[a]["action_mask"] = masks[k]
+        return out
 
     def state(self) -> np.ndarray:
         """Global state ``[N_GLOBAL * V]`` float32 over all vehicle slots.

@@ -114,6 +114,9 @@ def test_observations_infos_and_masks():
         assert math.isclose(obs[a][3], info["speed"] / 10.0, rel_tol=1e-6)
     state = env.state()
     assert env.state_space.contains(state)
+    cont = roundabout_env.parallel_env("case2", action_type="continuous")
+    _, infos = cont.reset(seed=11)
+    assert all("action_mask" not in i and "speed" in i for i in infos.values())
 
 
 def test_snapshot_is_immutable_and_detached():
