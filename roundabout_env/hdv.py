@@ -63,7 +63,15 @@ from roundabout_env.kernel_params import (
     P_PHIDOT_MAX,
     P_WID,
 )
-from roundabout_env.routes import PC_CUM, PC_S0, PC_S1, PC_SEG, path_distance, ring_exit_arc_length
+from roundabout_env.routes import (
+    PC_CUM,
+    PC_S0,
+    PC_S1,
+    PC_SEG,
+    path_distance,
+    piece_distance,
+    ring_exit_arc_length,
+)
 from roundabout_env.state import (
     ACTIVE,
     F_CRIT_GAP,
@@ -184,8 +192,8 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
             first, second = arc_conflict_rows(sid)
             for c in (first, second):
                 if c >= 0:
-                    d_minor[c, v] = _piece_distance(pieces, v, p, sid, conflicts[c, CF_MINOR_S],
-                                                    ring_radius)
+                    d_minor[c, v] = piece_distance(pieces[v], p, sid, conflicts[c, CF_MINOR_S],
+                                                   ring_radius, 0.0)
         for p in range(npieces[v]):
             sid = int(pieces[v, p, PC_SEG])
             if sid >= 2:
@@ -207,27 +215,6 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
                     d_major[c, v] = cum + ahead
                 elif p == 0:
                     d_major[c, v] = ahead - circ
-
-
-@njit(cache=True)
-def _piece_distance(pieces: np.ndarray, v: int, p: int, sid: int, sc: float,
-                    ring_radius: np.ndarray) -> float:
-    """Distance from vehicle ``v`` to the point at ``sc`` on its piece ``p`` [m].
-
-    Measured as :func:`routes.path_distance` does; ``nan`` if the point is not on that piece.
-    """
-    s0 = pieces[v, p, PC_S0]
-    s1 = pieces[v, p, PC_S1]
-    cum = pieces[v, p, PC_CUM]
-    if sid < 2:
-        circ = TWO_PI * ring_radius[sid]
-        ahead = (sc - s0) % circ
-        if ahead <= s1 - s0:
-            return cum + ahead
-        return ahead - circ if p == 0 else math.nan
-    if s0 <= sc <= s1:
-        return cum + sc - s0
-    return sc - s0 if p == 0 and sc < s0 else math.nan
 
 
 @njit(cache=True)

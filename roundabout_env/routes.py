@@ -96,6 +96,28 @@ def route_pieces(seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.nda
 
 
 @njit(cache=True)
+def piece_distance(pieces: np.ndarray, p: int, sid: int, s: float, ring_radius: np.ndarray,
+                   overrun: float) -> float:
+    """Distance along the path to the point ``(sid, s)`` if it lies on piece ``p`` [m].
+
+    ``sid`` must be piece ``p``'s segment. Returns ``nan`` if the point is not on the piece,
+    except on the first piece, where a point behind is a negative distance (see
+    :func:`path_distance`).
+    """
+    s0 = pieces[p, PC_S0]
+    span = pieces[p, PC_S1] - s0
+    if sid < 2:
+        circ = TWO_PI * ring_radius[sid]
+        ahead = (s - s0) % circ
+        if ahead <= span + overrun:
+            return pieces[p, PC_CUM] + ahead
+        return ahead - circ if p == 0 else math.nan
+    if s0 <= s <= pieces[p, PC_S1]:
+        return pieces[p, PC_CUM] + s - s0
+    return s - s0 if p == 0 and s < s0 else math.nan
+
+
+@njit(cache=True)
 def path_distance(pieces: np.ndarray, n: int, sid: int, s: float,
                   ring_radius: np.ndarray, overrun: float) -> float:
     """Distance along the path ahead to the point ``(sid, s)``; ``nan`` if not on it [m].
@@ -108,18 +130,7 @@ def path_distance(pieces: np.ndarray, n: int, sid: int, s: float,
     for p in range(n):
         if int(pieces[p, PC_SEG]) != sid:
             continue
-        s0 = pieces[p, PC_S0]
-        span = pieces[p, PC_S1] - s0
-        if sid < 2:
-            circ = TWO_PI * ring_radius[sid]
-            ahead = (s - s0) % circ
-            if ahead <= span + overrun:
-                return pieces[p, PC_CUM] + ahead
-            if p == 0:
-                return ahead - circ
-        else:
-            if s0 <= s <= pieces[p, PC_S1]:
-                return pieces[p, PC_CUM] + s - s0
-            if p == 0 and s < s0:
-                return s - s0
+        d = piece_distance(pieces, p, sid, s, ring_radius, overrun)
+        if not math.isnan(d):
+            return d
     return math.nan
