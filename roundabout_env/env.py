@@ -180,7 +180,7 @@ class RoundaboutParallelEnv(ParallelEnv):
             self._slots[world.i[I_AGENT, slot]] = slot
         self._world = world
         self._controls = Controls.idle(world.n)
-        self._pending = bool(np.any((world.i[I_IS_CAV] == 1) & (world.i[I_STATUS] == WAITING)))
+        self._pending = _cavs_waiting(world)
         self.agents = self._live_agents()
         slots = self._slots_of(self.agents)
         return self._observe(self.agents, slots), self._infos(self.agents, slots)
@@ -222,8 +222,7 @@ class RoundaboutParallelEnv(ParallelEnv):
             if not out_of_time and all(done):
                 self._fast_forward()  # the live agents' records above are from `after`
             new = [a for a in self._live_agents() if a not in terminations]
-            self._pending = bool(np.any((self._world.i[I_IS_CAV] == 1)
-                                        & (self._world.i[I_STATUS] == WAITING)))
+            self._pending = _cavs_waiting(self._world)
         if new:
             new_slots = self._slots_of(new)
             obs.update(self._observe(new, new_slots))
@@ -256,7 +255,7 @@ class RoundaboutParallelEnv(ParallelEnv):
         idle = Controls.idle(world.n)
         limit = self.params.scenario.time_limit - 1e-9
         while world.t < limit and not np.any(cav & (world.i[I_STATUS] == ACTIVE)) \
-                and np.any(cav & (world.i[I_STATUS] == WAITING)):
+                and _cavs_waiting(world):
             world = step(world, idle, self.params, self._rng)
         self._world = world
 
@@ -379,6 +378,11 @@ class RoundaboutParallelEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+def _cavs_waiting(world: WorldState) -> bool:
+    """Whether some CAV has yet to enter the world (``demand``)."""
+    return bool(np.any((world.i[I_IS_CAV] == 1) & (world.i[I_STATUS] == WAITING)))
 
 
 def parallel_env(scenario: str = "case2", *, action_type: str = "discrete",
