@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from roundabout_env.borrow import borrow
 from roundabout_env.config import Params
 from roundabout_env.geometry import (
     ENTRY_ARC,
@@ -410,6 +411,20 @@ def step_buffers(n_v: int, n_c: int) -> tuple:
             np.zeros(n_v, dtype=np.bool_), np.empty((4, 2)), np.empty((4, 2)))
 
 
+@njit(cache=True, inline="always")
+def borrow_buffers(buffers: tuple) -> tuple:
+    """Borrowed views (:func:`~roundabout_env.borrow.borrow`) of :func:`step_buffers`' arrays.
+
+    Inlined, so the views belong to the calling function, which must have ``buffers`` as
+    an argument.
+    """
+    pieces, npieces, d_major, d_minor, accel, request, commit, hit, corners_a, corners_b = \
+        buffers
+    return (borrow(pieces), borrow(npieces), borrow(d_major), borrow(d_minor), borrow(accel),
+            borrow(request), borrow(commit), borrow(hit), borrow(corners_a),
+            borrow(corners_b))
+
+
 @njit(cache=True)
 def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
                      merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
@@ -420,14 +435,30 @@ def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
     """:func:`step_kernel` with its work arrays given (``step_buffers``), to reuse them.
 
     The one implementation of the step; rollouts (the safety prediction) allocate the
-    buffers once and call this every step.
+    buffers once and call this every step. It works on borrowed views of its arrays
+    (:mod:`roundabout_env.borrow`), so the many small calls below count no references.
     """
+    fs = borrow(fs)
+    ins = borrow(ins)
+    seg = borrow(seg)
+    merge_theta = borrow(merge_theta)
+    diverge_theta = borrow(diverge_theta)
+    conflicts = borrow(conflicts)
+    drivable = borrow(drivable)
+    fillets = borrow(fillets)
+    ring_radius = borrow(ring_radius)
+    kp = borrow(kp)
+    accel_cmd = borrow(accel_cmd)
+    yaw_cmd = borrow(yaw_cmd)
+    lc_cmd = borrow(lc_cmd)
+    lane_keep = borrow(lane_keep)
+    noise = borrow(noise)
+    pieces, npieces, d_major, d_minor, accel, request, commit, hit, corners_a, corners_b = \
+        borrow_buffers(buffers)
     n_v = fs.shape[1]
     dt = kp[P_DT]
     length = kp[P_LEN]
     width = kp[P_WID]
-    pieces, npieces, d_major, d_minor, accel, request, commit, hit, corners_a, corners_b = \
-        buffers
     spawn_waiting(fs, ins, seg, kp, t)
     # Route pieces and conflict distances feed only the human driver model.
     for v in range(n_v):

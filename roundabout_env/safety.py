@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numba import njit
 
+from roundabout_env.borrow import borrow
 from roundabout_env.dynamics import _geometry_arrays
 from roundabout_env.geometry import footprint_boundary_distance, wrap_pi
 from roundabout_env.safety_collision import (
@@ -185,22 +186,28 @@ def _pairs(ins: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
-                   merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
-                   drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
-                   kp: np.ndarray, sp: np.ndarray, horizon: int) -> tuple:
-    """Kernel of :func:`assess`: the four packed arrays of :class:`SafetyReport`."""
+def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.ndarray,
+               idx: np.ndarray, conflicts: np.ndarray, sp: np.ndarray, corners: np.ndarray,
+               have_c: np.ndarray, var: np.ndarray, have_v: np.ndarray, cov: np.ndarray,
+               scratch: np.ndarray, out: np.ndarray) -> None:
+    """Fill ``out [N_PAIR_ROWS, P]`` for the pairs ``idx`` (module docstring).
+
+    ``fpred, ipred``: the nominal prediction ``[T + 1, ., V]``; ``corners [T + 1, V, 4, 2]``,
+    ``var [T + 1, V, 3]`` with their ``have_*`` flags (all false), ``cov [5, 5]`` and
+    ``scratch [20, 2]``: work arrays. Works on borrowed views of its arrays
+    (:mod:`roundabout_env.borrow`).
+    """
+    fpred = borrow(fpred)
+    ipred = borrow(ipred)
+    corners = borrow(corners)
+    have_c = borrow(have_c)
+    var = borrow(var)
+    have_v = borrow(have_v)
+    cov = borrow(cov)
+    scratch = borrow(scratch)
+    out = borrow(out)
     n_v = fs.shape[1]
-    idx = _pairs(ins)
-    n_p = idx.shape[1]
-    fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,
-                                  drivable, fillets, ring_radius, kp, horizon)
-    corners = np.empty((horizon + 1, n_v, 4, 2))
-    have_c = np.zeros((horizon + 1, n_v), dtype=np.bool_)
-    var = np.empty((horizon + 1, n_v, 3))
-    have_v = np.zeros((horizon + 1, n_v), dtype=np.bool_)
-    cov = np.empty((5, 5))
-    scratch = np.empty((20, 2))
+    horizon = fpred.shape[0] - 1
     reach = 2.0 * 0.5 * math.sqrt(sp[S_LEN] ** 2 + sp[S_WID] ** 2)
     s_bound = np.empty(horizon + 1)
     for k in range(horizon + 1):
@@ -210,8 +217,7 @@ def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
         if ins[I_STATUS, v] == ACTIVE:
             masks[v] = zone_mask_one(fs[F_X, v], fs[F_Y, v], conflicts, sp)
 
-    out = np.empty((N_PAIR_ROWS, n_p))
-    for p in range(n_p):
+    for p in range(idx.shape[1]):
         i = idx[0, p]
         j = idx[1, p]
         ch = idx[2, p] == KIND_C2H
@@ -258,6 +264,31 @@ def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
             out[ROW_THRESHOLD, p] = sp[S_QTH_CC]
         out[ROW_VIOLATED, p] = 1.0 if out[ROW_Q, p] > out[ROW_THRESHOLD, p] else 0.0
 
+
+@njit(cache=True)
+def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
+                   merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+                   drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+                   kp: np.ndarray, sp: np.ndarray, horizon: int) -> tuple:
+    """Kernel of :func:`assess`: the four packed arrays of :class:`SafetyReport`.
+
+    Works on borrowed views of its arrays (:mod:`roundabout_env.borrow`).
+    """
+    fs = borrow(fs)
+    ins = borrow(ins)
+    conflicts = borrow(conflicts)
+    drivable = borrow(drivable)
+    fillets = borrow(fillets)
+    sp = borrow(sp)
+    n_v = fs.shape[1]
+    idx = _pairs(ins)
+    fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,
+                                  drivable, fillets, ring_radius, kp, horizon)
+    out = np.empty((N_PAIR_ROWS, idx.shape[1]))
+    _pair_rows(fs, ins, fpred, ipred, idx, conflicts, sp, np.empty((horizon + 1, n_v, 4, 2)),
+               np.zeros((horizon + 1, n_v), dtype=np.bool_), np.empty((horizon + 1, n_v, 3)),
+               np.zeros((horizon + 1, n_v), dtype=np.bool_), np.empty((5, 5)),
+               np.empty((20, 2)), out)
     veh = np.zeros((2, n_v))
     n_a = 0
     for v in range(n_v):
@@ -277,7 +308,7 @@ def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
         cavs[1, n_a] = ins[I_AGENT, v]
         if veh[0, v] <= sp[S_C2B_MIN]:
             cavs[2, n_a] |= FAIL_C2B
-        for p in range(n_p):
+        for p in range(idx.shape[1]):
             if out[ROW_VIOLATED, p] != 0.0 and (idx[0, p] == v or idx[1, p] == v):
                 cavs[2, n_a] |= FAIL_CH if idx[2, p] == KIND_C2H else FAIL_CC
         n_a += 1

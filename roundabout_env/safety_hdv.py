@@ -36,7 +36,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from roundabout_env.dynamics import _geometry_arrays, step_buffers, step_kernel_into
+from roundabout_env.borrow import borrow
+from roundabout_env.dynamics import (
+    _geometry_arrays,
+    borrow_buffers,
+    step_buffers,
+    step_kernel_into,
+)
 from roundabout_env.hdv import exit_proximity
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety_params import (
@@ -163,23 +169,44 @@ def predict_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
     n_v = fs.shape[1]
     f_out = np.empty((horizon + 1, fs.shape[0], n_v))
     i_out = np.empty((horizon + 1, ins.shape[0], n_v), dtype=np.int64)
-    f = fs.copy()
-    i = ins.copy()
+    _roll_into(fs.copy(), ins.copy(), t0, borrow(seg), borrow(merge_theta),
+               borrow(diverge_theta), borrow(conflicts), borrow(drivable), borrow(fillets),
+               borrow(ring_radius), borrow(kp), np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
+               np.ones(n_v, dtype=np.bool_), np.zeros((2, n_v)),
+               step_buffers(n_v, conflicts.shape[0]), f_out, i_out)
+    return f_out, i_out
+
+
+@njit(cache=True)
+def _roll_into(f: np.ndarray, i: np.ndarray, t0: float, seg: np.ndarray,
+               merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+               drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+               kp: np.ndarray, zeros: np.ndarray, no_lc: np.ndarray, keep: np.ndarray,
+               noise: np.ndarray, buffers: tuple, f_out: np.ndarray, i_out: np.ndarray) -> None:
+    """The steps of :func:`predict_kernel` from ``(f, i)`` (modified) into ``f_out, i_out``.
+
+    ``zeros``, ``no_lc``, ``keep``, ``noise``: the CAV commands (keep speed and lane) and
+    the zero HDV noise; ``buffers``: ``step_buffers``. Works on borrowed views of the
+    arrays its caller allocated (:mod:`roundabout_env.borrow`).
+    """
+    f = borrow(f)
+    i = borrow(i)
+    zeros = borrow(zeros)
+    no_lc = borrow(no_lc)
+    keep = borrow(keep)
+    noise = borrow(noise)
+    buffers = borrow_buffers(buffers)
+    f_out = borrow(f_out)
+    i_out = borrow(i_out)
     f_out[0] = f
     i_out[0] = i
-    zeros = np.zeros(n_v)
-    no_lc = np.zeros(n_v, dtype=np.int64)
-    keep = np.ones(n_v, dtype=np.bool_)
-    noise = np.zeros((2, n_v))
-    buffers = step_buffers(n_v, conflicts.shape[0])
     dt = kp[P_DT]
-    for k in range(horizon):
+    for k in range(f_out.shape[0] - 1):
         step_kernel_into(f, i, t0 + k * dt, seg, merge_theta, diverge_theta, conflicts,
                          drivable, fillets, ring_radius, kp, zeros, zeros, no_lc, keep, noise,
                          buffers)
         f_out[k + 1] = f
         i_out[k + 1] = i
-    return f_out, i_out
 
 
 def predict_nominal(state: WorldState, params: Params,
