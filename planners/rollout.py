@@ -19,7 +19,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from roundabout_env.dynamics import _driver_decisions, _paths, step_kernel
+from roundabout_env.borrow import borrow
+from roundabout_env.dynamics import (
+    _driver_decisions,
+    _paths,
+    borrow_buffers,
+    step_buffers,
+    step_kernel,
+    step_kernel_into,
+)
 from roundabout_env.hdv import gap_accepted
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import _components_kernel
@@ -219,14 +227,43 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
         if i[I_IS_CAV, v] == 1:
             i[I_IS_CAV, v] = 0
             draws[:, :, v] = 0.0
-    idle = np.zeros(n_v)
-    no_lc = np.zeros(n_v, dtype=np.int64)
-    keep = np.ones(n_v, dtype=np.bool_)
-    no_pairs_i = np.zeros(0, dtype=np.int64)
-    no_pairs_q = np.zeros(0)
-    no_c2b = np.zeros(n_v)
-    f_b = np.empty_like(f)
-    i_b = np.empty_like(i)
+    return _rollout_steps(f, i, t, n_steps, draws, borrow(seg), borrow(merge_theta),
+                          borrow(diverge_theta), borrow(conflicts), borrow(drivable),
+                          borrow(fillets), borrow(ring_radius), borrow(kp), borrow(w), v_des,
+                          borrow(wt), gamma, np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
+                          np.ones(n_v, dtype=np.bool_), np.zeros(0, dtype=np.int64),
+                          np.zeros(0), np.zeros(n_v), np.empty_like(f), np.empty_like(i),
+                          step_buffers(n_v, conflicts.shape[0]))
+
+
+@njit(cache=True)
+def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: np.ndarray,
+                   seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
+                   conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+                   ring_radius: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
+                   wt: np.ndarray, gamma: float, idle: np.ndarray, no_lc: np.ndarray,
+                   keep: np.ndarray, no_pairs_i: np.ndarray, no_pairs_q: np.ndarray,
+                   no_c2b: np.ndarray, f_b: np.ndarray, i_b: np.ndarray,
+                   buffers: tuple) -> float:
+    """The steps of :func:`rollout` on its copy ``(f, i)`` of the world and noise ``draws``.
+
+    ``idle``, ``no_lc``, ``keep``: zero commands; ``no_pairs_*``, ``no_c2b``: the empty
+    assessment the rollout rewards are scored with; ``f_b, i_b``: the state before a step;
+    ``buffers``: ``step_buffers``. Works on borrowed views of its arrays
+    (:mod:`roundabout_env.borrow`).
+    """
+    f = borrow(f)
+    i = borrow(i)
+    draws = borrow(draws)
+    idle = borrow(idle)
+    no_lc = borrow(no_lc)
+    keep = borrow(keep)
+    no_pairs_i = borrow(no_pairs_i)
+    no_pairs_q = borrow(no_pairs_q)
+    no_c2b = borrow(no_c2b)
+    f_b = borrow(f_b)
+    i_b = borrow(i_b)
+    buffers = borrow_buffers(buffers)
     dt = kp[P_DT]
     total = 0.0
     disc = 1.0
@@ -235,8 +272,8 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
             break
         f_b[:] = f
         i_b[:] = i
-        step_kernel(f, i, t, seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
-                    ring_radius, kp, idle, idle, no_lc, keep, draws[m])
+        step_kernel_into(f, i, t, seg, merge_theta, diverge_theta, conflicts, drivable,
+                         fillets, ring_radius, kp, idle, idle, no_lc, keep, draws[m], buffers)
         comps = _components_kernel(f_b, i_b, f, i, no_pairs_i, no_pairs_i, no_pairs_q,
                                    no_pairs_i, no_c2b, w, v_des, dt)
         total += disc * team_reward(comps, wt)
