@@ -370,17 +370,32 @@ def seg_pose(seg: np.ndarray, sid: int, s: float, e: float) -> tuple[float, floa
             ang + sgn * 0.5 * math.pi)
 
 
+@njit(cache=True, inline="always")
+def mod_positive(a: float, b: float) -> float:
+    """``a % b`` for ``b > 0``: Python's float modulo, bit for bit.
+
+    Where ``-b < a < b`` (angles and arc lengths nearly always are) the result is ``a`` or
+    ``a + b``, exactly what the modulo computes there, without its ``fmod`` call (a tenth of
+    the time of ``safety.assess`` went to ``fmod``).
+    """
+    if 0.0 < a < b:
+        return a
+    if -b < a < 0.0:
+        return a + b
+    return a % b
+
+
 @njit(cache=True)
 def wrap_pi(a: float) -> float:
     """Wrap an angle to ``[-pi, pi)`` [rad]."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    return mod_positive(a + math.pi, 2.0 * math.pi) - math.pi
 
 
 @njit(cache=True)
 def _angle_in(a: float, lo: float, hi: float) -> bool:
     """Whether angle ``a`` lies on the ccw arc from ``lo`` to ``hi``."""
-    span = (hi - lo) % (2.0 * math.pi)
-    return (a - lo) % (2.0 * math.pi) <= span
+    span = mod_positive(hi - lo, 2.0 * math.pi)
+    return mod_positive(a - lo, 2.0 * math.pi) <= span
 
 
 @njit(cache=True)

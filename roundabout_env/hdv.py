@@ -39,6 +39,7 @@ from roundabout_env.geometry import (
     SEG_LEN,
     TWO_PI,
     arc_conflict_rows,
+    mod_positive,
     seg_of,
 )
 from roundabout_env.kernel_params import (
@@ -150,7 +151,7 @@ def exit_proximity(theta: float, sigma: float) -> float:
     acc = 0.0
     two_s2 = 2.0 * sigma * sigma
     for k in range(4):
-        d = (theta - k * 0.5 * math.pi + math.pi) % TWO_PI - math.pi
+        d = mod_positive(theta - k * 0.5 * math.pi + math.pi, TWO_PI) - math.pi
         acc += math.exp(-d * d / two_s2)
     return acc
 
@@ -202,7 +203,7 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
             # Ring points are matched modulo the circumference: reduce the piece start once.
             circ = TWO_PI * ring_radius[sid]
             s0 = pieces[v, p, PC_S0]
-            s0_mod = s0 % circ
+            s0_mod = mod_positive(s0, circ)
             span = pieces[v, p, PC_S1] - s0
             cum = pieces[v, p, PC_CUM]
             for c in range(n_c):

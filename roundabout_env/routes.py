@@ -22,6 +22,7 @@ from roundabout_env.geometry import (
     RING,
     SEG_LEN,
     TWO_PI,
+    mod_positive,
     seg_of,
 )
 
@@ -44,7 +45,7 @@ def ring_exit_arc_length(theta: float, radius: float, diverge_theta: float) -> f
     Returns:
         ``radius * (theta + ((diverge_theta - theta) mod 2 pi))`` [m].
     """
-    return radius * (theta + (diverge_theta - theta) % TWO_PI)
+    return radius * (theta + mod_positive(diverge_theta - theta, TWO_PI))
 
 
 @njit(cache=True, inline="always")
@@ -108,7 +109,7 @@ def piece_distance(pieces: np.ndarray, p: int, sid: int, s: float, ring_radius: 
     span = pieces[p, PC_S1] - s0
     if sid < 2:
         circ = TWO_PI * ring_radius[sid]
-        ahead = (s - s0) % circ
+        ahead = mod_positive(s - s0, circ)
         if ahead <= span + overrun:
             return pieces[p, PC_CUM] + ahead
         return ahead - circ if p == 0 else math.nan
