@@ -23,7 +23,6 @@ from roundabout_env.borrow import borrow
 from roundabout_env.dynamics import (
     _driver_decisions,
     _paths,
-    borrow_buffers,
     step_buffers,
     step_kernel,
     step_kernel_into,
@@ -227,10 +226,12 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
         if i[I_IS_CAV, v] == 1:
             i[I_IS_CAV, v] = 0
             draws[:, :, v] = 0.0
-    return _rollout_steps(f, i, t, n_steps, draws, borrow(seg), borrow(merge_theta),
-                          borrow(diverge_theta), borrow(conflicts), borrow(drivable),
-                          borrow(fillets), borrow(ring_radius), borrow(kp), borrow(w), v_des,
-                          borrow(wt), gamma, np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
+    seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp, w, wt = \
+        borrow((seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp,
+                w, wt))
+    return _rollout_steps(f, i, t, n_steps, draws, seg, merge_theta, diverge_theta, conflicts,
+                          drivable, fillets, ring_radius, kp, w, v_des, wt, gamma,
+                          np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
                           np.ones(n_v, dtype=np.bool_), np.zeros(0, dtype=np.int64),
                           np.zeros(0), np.zeros(n_v), np.empty_like(f), np.empty_like(i),
                           step_buffers(n_v, conflicts.shape[0]))
@@ -252,18 +253,9 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
     ``buffers``: ``step_buffers``. Works on borrowed views of its arrays
     (:mod:`roundabout_env.borrow`).
     """
-    f = borrow(f)
-    i = borrow(i)
-    draws = borrow(draws)
-    idle = borrow(idle)
-    no_lc = borrow(no_lc)
-    keep = borrow(keep)
-    no_pairs_i = borrow(no_pairs_i)
-    no_pairs_q = borrow(no_pairs_q)
-    no_c2b = borrow(no_c2b)
-    f_b = borrow(f_b)
-    i_b = borrow(i_b)
-    buffers = borrow_buffers(buffers)
+    f, i, draws, idle, no_lc, keep, no_pairs_i, no_pairs_q, no_c2b, f_b, i_b = borrow(
+        (f, i, draws, idle, no_lc, keep, no_pairs_i, no_pairs_q, no_c2b, f_b, i_b))
+    buffers = borrow(buffers)
     dt = kp[P_DT]
     total = 0.0
     disc = 1.0

@@ -29,20 +29,33 @@ from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
 
+def _view(context: Any, builder: Any, arr: types.Array, value: Any) -> Any:
+    src = make_array(arr)(context, builder, value=value)
+    view = make_array(arr)(context, builder)
+    populate_array(view, data=src.data, shape=src.shape, strides=src.strides,
+                   itemsize=src.itemsize, meminfo=None, parent=None)
+    return view._getvalue()
+
+
 @intrinsic
-def _borrow(typingctx: Any, arr: types.Array) -> Any:
-    """View of ``arr`` (same data, shape and strides) with no memory record to count."""
-    if not isinstance(arr, types.Array):
-        return None
+def _borrow(typingctx: Any, arg: types.Type) -> Any:
+    """View of an array (same data, shape and strides) with no memory record to count.
 
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        src = make_array(arr)(context, builder, value=args[0])
-        view = make_array(arr)(context, builder)
-        populate_array(view, data=src.data, shape=src.shape, strides=src.strides,
-                       itemsize=src.itemsize, meminfo=None, parent=None)
-        return view._getvalue()
+    A tuple of arrays gives the tuple of their views.
+    """
+    if isinstance(arg, types.Array):
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return _view(context, builder, arg, args[0])
 
-    return arr(arr), codegen
+        return arg(arg), codegen
+    if isinstance(arg, types.BaseTuple) and all(isinstance(t, types.Array) for t in arg):
+        def codegen_tuple(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            views = [_view(context, builder, t, builder.extract_value(args[0], k))
+                     for k, t in enumerate(arg)]
+            return context.make_tuple(builder, arg, views)
+
+        return arg(arg), codegen_tuple
+    return None
 
 
 def _same(arr: Any) -> Any:
@@ -50,7 +63,9 @@ def _same(arr: Any) -> Any:
 
 
 borrow = _same if config.DISABLE_JIT else _borrow
-"""``borrow(arr)``: view of ``arr`` with no memory record to count (module docstring).
+"""``borrow(arr)``: view of ``arr`` with no memory record to count (module docstring);
+``borrow((a, b, ...))``: the tuple of the views of a tuple of arrays.
 
-Only for arrays that are arguments of the calling compiled function.
+Only for arrays that are arguments of the calling compiled function (or members of a tuple
+that is one).
 """

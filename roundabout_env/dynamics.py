@@ -11,7 +11,8 @@ Speed: small kernels called per vehicle or per pair (here and in ``routes``, ``s
 ``geometry``, ``hdv`` and the safety modules) are ``@njit(inline="always")``: every call of
 a compiled function that passes arrays updates their reference counts atomically, which
 was about half of the time of a step and of ``safety.assess``. Rollouts reuse one set of
-work arrays (:func:`step_kernel_into`).
+work arrays (:func:`step_kernel_into`), and the step works on borrowed views of its arrays,
+which are not counted at all (:mod:`roundabout_env.borrow`).
 """
 
 from __future__ import annotations
@@ -411,20 +412,6 @@ def step_buffers(n_v: int, n_c: int) -> tuple:
             np.zeros(n_v, dtype=np.bool_), np.empty((4, 2)), np.empty((4, 2)))
 
 
-@njit(cache=True, inline="always")
-def borrow_buffers(buffers: tuple) -> tuple:
-    """Borrowed views (:func:`~roundabout_env.borrow.borrow`) of :func:`step_buffers`' arrays.
-
-    Inlined, so the views belong to the calling function, which must have ``buffers`` as
-    an argument.
-    """
-    pieces, npieces, d_major, d_minor, accel, request, commit, hit, corners_a, corners_b = \
-        buffers
-    return (borrow(pieces), borrow(npieces), borrow(d_major), borrow(d_minor), borrow(accel),
-            borrow(request), borrow(commit), borrow(hit), borrow(corners_a),
-            borrow(corners_b))
-
-
 @njit(cache=True)
 def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
                      merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
@@ -438,23 +425,12 @@ def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
     buffers once and call this every step. It works on borrowed views of its arrays
     (:mod:`roundabout_env.borrow`), so the many small calls below count no references.
     """
-    fs = borrow(fs)
-    ins = borrow(ins)
-    seg = borrow(seg)
-    merge_theta = borrow(merge_theta)
-    diverge_theta = borrow(diverge_theta)
-    conflicts = borrow(conflicts)
-    drivable = borrow(drivable)
-    fillets = borrow(fillets)
-    ring_radius = borrow(ring_radius)
-    kp = borrow(kp)
-    accel_cmd = borrow(accel_cmd)
-    yaw_cmd = borrow(yaw_cmd)
-    lc_cmd = borrow(lc_cmd)
-    lane_keep = borrow(lane_keep)
-    noise = borrow(noise)
+    (fs, ins, seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp,
+     accel_cmd, yaw_cmd, lc_cmd, lane_keep, noise) = borrow(
+        (fs, ins, seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius,
+         kp, accel_cmd, yaw_cmd, lc_cmd, lane_keep, noise))
     pieces, npieces, d_major, d_minor, accel, request, commit, hit, corners_a, corners_b = \
-        borrow_buffers(buffers)
+        borrow(buffers)
     n_v = fs.shape[1]
     dt = kp[P_DT]
     length = kp[P_LEN]

@@ -197,15 +197,8 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
     ``scratch [20, 2]``: work arrays. Works on borrowed views of its arrays
     (:mod:`roundabout_env.borrow`).
     """
-    fpred = borrow(fpred)
-    ipred = borrow(ipred)
-    corners = borrow(corners)
-    have_c = borrow(have_c)
-    var = borrow(var)
-    have_v = borrow(have_v)
-    cov = borrow(cov)
-    scratch = borrow(scratch)
-    out = borrow(out)
+    fpred, ipred, corners, have_c, var, have_v, cov, scratch, out = borrow(
+        (fpred, ipred, corners, have_c, var, have_v, cov, scratch, out))
     n_v = fs.shape[1]
     horizon = fpred.shape[0] - 1
     reach = 2.0 * 0.5 * math.sqrt(sp[S_LEN] ** 2 + sp[S_WID] ** 2)
@@ -274,12 +267,8 @@ def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
 
     Works on borrowed views of its arrays (:mod:`roundabout_env.borrow`).
     """
-    fs = borrow(fs)
-    ins = borrow(ins)
-    conflicts = borrow(conflicts)
-    drivable = borrow(drivable)
-    fillets = borrow(fillets)
-    sp = borrow(sp)
+    fs, ins, conflicts, drivable, fillets, sp = borrow((fs, ins, conflicts, drivable, fillets,
+                                                       sp))
     n_v = fs.shape[1]
     idx = _pairs(ins)
     fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,

@@ -39,7 +39,6 @@ from numba import njit
 from roundabout_env.borrow import borrow
 from roundabout_env.dynamics import (
     _geometry_arrays,
-    borrow_buffers,
     step_buffers,
     step_kernel_into,
 )
@@ -169,9 +168,10 @@ def predict_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
     n_v = fs.shape[1]
     f_out = np.empty((horizon + 1, fs.shape[0], n_v))
     i_out = np.empty((horizon + 1, ins.shape[0], n_v), dtype=np.int64)
-    _roll_into(fs.copy(), ins.copy(), t0, borrow(seg), borrow(merge_theta),
-               borrow(diverge_theta), borrow(conflicts), borrow(drivable), borrow(fillets),
-               borrow(ring_radius), borrow(kp), np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
+    seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp = borrow(
+        (seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp))
+    _roll_into(fs.copy(), ins.copy(), t0, seg, merge_theta, diverge_theta, conflicts, drivable,
+               fillets, ring_radius, kp, np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
                np.ones(n_v, dtype=np.bool_), np.zeros((2, n_v)),
                step_buffers(n_v, conflicts.shape[0]), f_out, i_out)
     return f_out, i_out
@@ -189,15 +189,9 @@ def _roll_into(f: np.ndarray, i: np.ndarray, t0: float, seg: np.ndarray,
     the zero HDV noise; ``buffers``: ``step_buffers``. Works on borrowed views of the
     arrays its caller allocated (:mod:`roundabout_env.borrow`).
     """
-    f = borrow(f)
-    i = borrow(i)
-    zeros = borrow(zeros)
-    no_lc = borrow(no_lc)
-    keep = borrow(keep)
-    noise = borrow(noise)
-    buffers = borrow_buffers(buffers)
-    f_out = borrow(f_out)
-    i_out = borrow(i_out)
+    f, i, zeros, no_lc, keep, noise, f_out, i_out = borrow(
+        (f, i, zeros, no_lc, keep, noise, f_out, i_out))
+    buffers = borrow(buffers)
     f_out[0] = f
     i_out[0] = i
     dt = kp[P_DT]

@@ -28,6 +28,22 @@ def test_borrowed_view_is_the_same_memory():
     assert np.count_nonzero(base) == 16 and np.all(base[1:5, ::2] == 2.5)
 
 
+@njit(cache=False)
+def _borrow_pair(a: np.ndarray, b: np.ndarray) -> float:
+    va, vb = borrow((a, b))
+    va[0] = 1.0
+    vb[1, 1] = 2
+    return va.sum() + vb.sum()
+
+
+def test_borrowed_tuple_of_arrays():
+    """A tuple of arrays of different types gives a tuple of views of each."""
+    a = np.zeros(3)
+    b = np.zeros((2, 2), dtype=np.int64)
+    assert _borrow_pair(a, b) == 3.0
+    assert a[0] == 1.0 and b[1, 1] == 2
+
+
 _PURE_PYTHON_ASSESS = """
 import json, numpy as np
 from roundabout_env.safety import assess
