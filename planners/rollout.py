@@ -1,9 +1,10 @@
 """Look-ahead pieces of the MCTS, in numba: default actions, one tree step, rollouts.
 
 Everything here calls the simulator's own kernels: ``dynamics.step_kernel`` for every step,
-``dynamics._driver_decisions`` (the noise-free HDV model) as the default and rollout policy
-of the CAVs, ``safety._assess_kernel`` for the safety validation and the pair risks, and
-``rewards._components_kernel`` for the paper's reward components. There is no second model.
+the noise-free HDV model as the CAVs' default action (the IDM reference's,
+``baselines.idm.idm_discrete_actions``) and rollout policy, ``safety._assess_kernel`` for
+the safety validation and the pair risks, and ``rewards._components_kernel`` for the paper's
+reward components. There is no second model.
 
 Rewards: a step is scored by ``sum_v wt[v] * (Q_safety + Q_eff + Q_comfort + Q_lane)[v]`` over
 the CAV slots, ``wt`` being 1 for every planned agent in the joint search (the sum of the
@@ -19,9 +20,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from baselines.idm import idm_discrete_actions
+from roundabout_env.actions import N_ACCEL
 from roundabout_env.borrow import borrow
 from roundabout_env.dynamics import (
-    _driver_decisions,
     _paths,
     step_buffers,
     step_kernel,
@@ -31,42 +33,6 @@ from roundabout_env.hdv import gap_accepted
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import _components_kernel
 from roundabout_env.state import ACTIVE, I_COMMITTED, I_IS_CAV, I_STATUS
-
-N_ACCEL = 5
-
-
-@njit(cache=True)
-def default_actions(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
-                    diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
-                    fillets: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
-                    levels: np.ndarray, out: np.ndarray) -> None:
-    """Default discrete action of every active CAV slot: the IDM decision, rounded.
-
-    Args:
-        fs: ``[N_FLOAT, V]`` float state.
-        ins: ``[N_INT, V]`` int state.
-        seg: segment table.
-        merge_theta: merge angles [rad].
-        diverge_theta: diverge angles [rad].
-        conflicts: conflict points.
-        drivable: drivable-area scalars.
-        fillets: curb fillets.
-        ring_radius: ring lane radii [m].
-        kp: kernel parameters.
-        levels: ``[5]`` acceleration levels [m/s^2].
-        out: ``[V]`` written: action index ``5 * (delta + 1) + k`` (-1 for other slots).
-    """
-    accel, request = _driver_decisions(fs, ins, seg, merge_theta, diverge_theta, conflicts,
-                                       drivable, fillets, ring_radius, kp)
-    for v in range(fs.shape[1]):
-        out[v] = -1
-        if ins[I_STATUS, v] != ACTIVE or ins[I_IS_CAV, v] != 1:
-            continue
-        best = 0
-        for k in range(1, levels.shape[0]):
-            if abs(levels[k] - accel[v]) < abs(levels[best] - accel[v]):
-                best = k
-        out[v] = N_ACCEL * (request[v] + 1) + best
 
 
 @njit(cache=True)
@@ -104,9 +70,13 @@ def state_rules(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta: n
                 diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
                 fillets: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
                 levels: np.ndarray, defaults: np.ndarray, refusals: np.ndarray) -> None:
-    """:func:`default_actions` and :func:`yield_refusals` of one state, into ``[V]`` rows."""
-    default_actions(fs, ins, seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
-                    ring_radius, kp, levels, defaults)
+    """The default actions and the yield refusals of one state, into ``[V]`` rows.
+
+    The default actions are the IDM reference's (``baselines.idm.idm_discrete_actions``),
+    the refusals :func:`yield_refusals`.
+    """
+    idm_discrete_actions(fs, ins, seg, merge_theta, diverge_theta, conflicts, drivable,
+                         fillets, ring_radius, kp, levels, defaults)
     yield_refusals(fs, ins, seg, merge_theta, diverge_theta, conflicts, ring_radius, kp,
                    refusals)
 
@@ -191,7 +161,7 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
 
     The CAVs of the rollout's copy of the world are flagged as HDVs with zero noise, so
     ``step_kernel`` drives them with its own noise-free driver model (the only differences
-    from ``default_actions``: the model's accelerations are not rounded to the five levels,
+    from ``idm_discrete_actions``: the model's accelerations are not rounded to the five levels,
     and a CAV commits to a gap as a human driver does, within braking distance of the yield
     line, rather than when it crosses it).
 

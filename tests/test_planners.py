@@ -4,8 +4,8 @@ import pytest
 import planners
 import roundabout_env
 from baselines.idm import IdmPlanner
-from roundabout_env.actions import discrete_action
-from roundabout_env.dynamics import update_pose
+from roundabout_env.actions import ACCEL_FRACTIONS, discrete_action
+from roundabout_env.dynamics import driver_decisions, update_pose
 from roundabout_env.state import F_S, F_V, I_ARM_IN, I_LANE, I_STAGE
 
 
@@ -52,3 +52,28 @@ def test_idm_planner_brakes_behind_a_stopped_leader():
     snap = roundabout_env.Snapshot(world.frozen(), env.params, tuple(env.agents),
                                    env.snapshot().agent_slots, "discrete")
     assert IdmPlanner().act(obs, snap)["cav_0"] == discrete_action(0, 0)  # brake, keep lane
+
+
+def test_idm_discrete_action_is_the_nearest_level_of_the_driver_decision():
+    """The discrete IDM action (also the MCTS's default) rounds the noise-free driver
+    decision, clipped to ``a_max``, to the nearest of the five levels, and keeps its lane
+    change request; checked on the live CAVs of 100 Case 2 states."""
+    env = roundabout_env.parallel_env("case2")
+    obs, _ = env.reset(seed=4)
+    planner = IdmPlanner()
+    levels = env.params.dynamics.a_max * np.asarray(ACCEL_FRACTIONS)
+    checked = 0
+    for _ in range(100):
+        if not env.agents:
+            obs, _ = env.reset(seed=checked)
+        snap = env.snapshot()
+        actions = planner.act(obs, snap)
+        accel, request = driver_decisions(snap.state, env.params)
+        for agent, action in actions.items():
+            slot = snap.slot(agent)
+            a = np.clip(accel[slot], -levels[-1], levels[-1])
+            assert action == discrete_action(int(np.argmin(np.abs(levels - a))),
+                                             int(request[slot])), agent
+            checked += 1
+        obs, *_ = env.step(actions)
+    assert checked > 200
