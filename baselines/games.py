@@ -75,7 +75,7 @@ from baselines.idm import IdmPlanner
 from roundabout_env.actions import ACCEL_FRACTIONS, N_ACCEL, continuous_equivalent
 from roundabout_env.dynamics import _geometry_arrays, lane_change_mask, step_kernel
 from roundabout_env.env import Snapshot
-from roundabout_env.geometry import footprint_boundary_distance, wrap_pi
+from roundabout_env.geometry import boundary_edges, footprint_boundary_distance_to, wrap_pi
 from roundabout_env.kernel_params import P_DT, P_LEN, P_VMAX, P_WID
 from roundabout_env.rewards import (
     _W_TERMINAL,
@@ -294,6 +294,7 @@ def rollout_payoffs(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
     dt = kp[P_DT]
     length = kp[P_LEN]
     width = kp[P_WID]
+    ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
     for p in range(n_prof):
         f = fs.copy()
         i = ins.copy()
@@ -314,9 +315,9 @@ def rollout_payoffs(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
                 v = players[a]
                 phi[v] = 0.0
                 if i[I_STATUS, v] == ACTIVE:
-                    phi[v] = c2b_penalty_one(footprint_boundary_distance(
-                        drivable, fillets, f[F_X, v], f[F_Y, v], f[F_PSI, v], length, width),
-                        sp)
+                    phi[v] = c2b_penalty_one(footprint_boundary_distance_to(
+                        drivable, fillets, ring_lo, ring_hi, edges, f[F_X, v], f[F_Y, v],
+                        f[F_PSI, v], length, width), sp)
             comps = _components_kernel(f_b, i_b, f, i, pi[:n_p], pj[:n_p], pq[:n_p],
                                        pk[:n_p], phi, w, v_des, dt)
             for a in range(n_pl):

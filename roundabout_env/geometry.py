@@ -425,6 +425,43 @@ def point_drivable(drivable: np.ndarray, fillets: np.ndarray, x: float, y: float
 
 
 @njit(cache=True)
+def boundary_edges(drivable: np.ndarray, fillets: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges of the drivable area that :func:`footprint_boundary_distance` measures to.
+
+    Args:
+        drivable: ``[N_DA]`` drivable-area scalars.
+        fillets: ``[8, N_FL_COLS]`` curb arcs.
+
+    Returns:
+        ``(ring_lo [4], ring_hi [4], edges [8, 4])``: the angular ranges [rad] of the outer
+        ring edge between the fillets of consecutive arms, and the arm edges from each
+        fillet's tangent point to the arm end as segments ``(x0, y0, x1, y1)`` [m].
+    """
+    half = drivable[DA_HALF_ROAD]
+    x_end = drivable[DA_X_END]
+    ring_lo = np.empty(N_ARMS)
+    ring_hi = np.empty(N_ARMS)
+    for k in range(N_ARMS):
+        entry = 2 * k
+        exit_next = 2 * ((k + 1) % N_ARMS) + 1
+        ring_lo[k] = math.atan2(fillets[entry, FL_CY], fillets[entry, FL_CX])
+        ring_hi[k] = math.atan2(fillets[exit_next, FL_CY], fillets[exit_next, FL_CX])
+    edges = np.empty((fillets.shape[0], 4))
+    for f in range(fillets.shape[0]):
+        alpha = fillets[f, FL_ARM] * 0.5 * math.pi
+        side = fillets[f, FL_SIDE]
+        c = math.cos(alpha)
+        s = math.sin(alpha)
+        lx0 = fillets[f, FL_CX] * c + fillets[f, FL_CY] * s
+        edges[f, 0] = lx0 * c - side * half * s
+        edges[f, 1] = lx0 * s + side * half * c
+        edges[f, 2] = x_end * c - side * half * s
+        edges[f, 3] = x_end * s + side * half * c
+    return ring_lo, ring_hi, edges
+
+
+@njit(cache=True)
 def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: float, y: float,
                                 psi: float, length: float, width: float) -> float:
     """C2B distance: smallest distance from a vehicle footprint to the drivable boundary.
@@ -432,7 +469,8 @@ def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: fl
     Exact for a footprint on the drivable area: the island and the curb fillets are discs
     of obstacle (exact rectangle-to-disc distance); the arm edges and the ring's outer edge
     are flat or concave seen from the road, where the nearest footprint point is a corner.
-    Returns 0 when any part of the footprint is off the drivable area.
+    Returns 0 when any part of the footprint is off the drivable area. For many vehicles,
+    :func:`footprint_boundary_distance_to` with the :func:`boundary_edges` computed once.
 
     Args:
         drivable: ``[N_DA]`` drivable-area scalars.
@@ -446,6 +484,17 @@ def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: fl
     Returns:
         Distance [m], >= 0.
     """
+    ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
+    return footprint_boundary_distance_to(drivable, fillets, ring_lo, ring_hi, edges, x, y,
+                                          psi, length, width)
+
+
+@njit(cache=True)
+def footprint_boundary_distance_to(drivable: np.ndarray, fillets: np.ndarray,
+                                   ring_lo: np.ndarray, ring_hi: np.ndarray,
+                                   edges: np.ndarray, x: float, y: float, psi: float,
+                                   length: float, width: float) -> float:
+    """:func:`footprint_boundary_distance` with the :func:`boundary_edges` given [m]."""
     corners = np.empty((4, 2))
     rect_corners(x, y, psi, length, width, corners)
     for q in range(4):
@@ -464,28 +513,6 @@ def footprint_boundary_distance(drivable: np.ndarray, fillets: np.ndarray, x: fl
     if best <= 0.0:
         return 0.0
     r_out = drivable[DA_R_OUTER]
-    half = drivable[DA_HALF_ROAD]
-    x_end = drivable[DA_X_END]
-    # Outer ring edge between the fillets of consecutive arms: angular ranges.
-    ring_lo = np.empty(N_ARMS)
-    ring_hi = np.empty(N_ARMS)
-    for k in range(N_ARMS):
-        entry = 2 * k
-        exit_next = 2 * ((k + 1) % N_ARMS) + 1
-        ring_lo[k] = math.atan2(fillets[entry, FL_CY], fillets[entry, FL_CX])
-        ring_hi[k] = math.atan2(fillets[exit_next, FL_CY], fillets[exit_next, FL_CX])
-    # Arm edges from the fillet tangent point to the arm end, in world coordinates.
-    edges = np.empty((fillets.shape[0], 4))
-    for f in range(fillets.shape[0]):
-        alpha = fillets[f, FL_ARM] * 0.5 * math.pi
-        side = fillets[f, FL_SIDE]
-        c = math.cos(alpha)
-        s = math.sin(alpha)
-        lx0 = fillets[f, FL_CX] * c + fillets[f, FL_CY] * s
-        edges[f, 0] = lx0 * c - side * half * s
-        edges[f, 1] = lx0 * s + side * half * c
-        edges[f, 2] = x_end * c - side * half * s
-        edges[f, 3] = x_end * s + side * half * c
     # Edges farther from the centre than the best so far plus the footprint's reach cannot
     # be nearer any corner.
     near = np.empty(fillets.shape[0], dtype=np.bool_)

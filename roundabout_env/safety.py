@@ -40,7 +40,7 @@ from numba import njit
 
 from roundabout_env.borrow import borrow
 from roundabout_env.dynamics import _geometry_arrays
-from roundabout_env.geometry import footprint_boundary_distance, wrap_pi
+from roundabout_env.geometry import boundary_edges, footprint_boundary_distance_to, wrap_pi
 from roundabout_env.safety_collision import (
     CUT_SIGMAS,
     collision_probability,
@@ -279,12 +279,14 @@ def _assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
                np.zeros((horizon + 1, n_v), dtype=np.bool_), np.empty((5, 5)),
                np.empty((20, 2)), out)
     veh = np.zeros((2, n_v))
+    ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
     n_a = 0
     for v in range(n_v):
         veh[0, v] = math.nan
         if ins[I_STATUS, v] == ACTIVE:
-            veh[0, v] = footprint_boundary_distance(drivable, fillets, fs[F_X, v], fs[F_Y, v],
-                                                    fs[F_PSI, v], sp[S_LEN], sp[S_WID])
+            veh[0, v] = footprint_boundary_distance_to(drivable, fillets, ring_lo, ring_hi,
+                                                       edges, fs[F_X, v], fs[F_Y, v],
+                                                       fs[F_PSI, v], sp[S_LEN], sp[S_WID])
             veh[1, v] = c2b_penalty_one(veh[0, v], sp)
             if ins[I_IS_CAV, v] == 1:
                 n_a += 1

@@ -20,7 +20,13 @@ import numpy as np
 from numba import njit
 
 from roundabout_env.config import Params
-from roundabout_env.geometry import CF_X, CF_Y, footprint_boundary_distance, wrap_pi
+from roundabout_env.geometry import (
+    CF_X,
+    CF_Y,
+    boundary_edges,
+    footprint_boundary_distance_to,
+    wrap_pi,
+)
 from roundabout_env.safety_params import (
     S_BETA_C2B,
     S_BETA_L,
@@ -174,9 +180,10 @@ def _temporal_risk_kernel(d_pred: np.ndarray, ds: np.ndarray) -> np.ndarray:
 def _c2b_kernel(x: np.ndarray, y: np.ndarray, psi: np.ndarray, drivable: np.ndarray,
                 fillets: np.ndarray, length: float, width: float) -> np.ndarray:
     out = np.empty(x.shape[0])
+    ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
     for v in range(x.shape[0]):
-        out[v] = footprint_boundary_distance(drivable, fillets, x[v], y[v], psi[v], length,
-                                             width)
+        out[v] = footprint_boundary_distance_to(drivable, fillets, ring_lo, ring_hi, edges,
+                                                x[v], y[v], psi[v], length, width)
     return out
 
 
