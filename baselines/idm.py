@@ -20,7 +20,6 @@ from roundabout_env.actions import ACCEL_FRACTIONS, N_ACCEL
 from roundabout_env.dynamics import _driver_decisions, _geometry_arrays, driver_decisions
 from roundabout_env.env import Snapshot
 from roundabout_env.hdv import lane_keeper
-from roundabout_env.kernel_params import kernel_params
 from roundabout_env.state import ACTIVE, F_E, F_PHI, F_V, I_IS_CAV, I_STATUS
 
 
@@ -90,7 +89,7 @@ class IdmPlanner:
         else:
             accel, request = driver_decisions(state, params)
             a_max = params.dynamics.a_max
-            kp = kernel_params(params)
+            kp = params.kernel
             for agent in snapshot.agents:
                 slot = snapshot.slot(agent)
                 f = state.f[:, slot]
