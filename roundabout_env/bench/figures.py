@@ -40,6 +40,19 @@ def _plt() -> Any:
     return plt
 
 
+def _hide_unused(axes: Any, n_used: int) -> None:
+    """Hide the panels of a grid beyond the first ``n_used``."""
+    for ax in list(axes.flat)[n_used:]:
+        ax.set_visible(False)
+
+
+def _save(fig: Any, path: Path) -> None:
+    """Lay out, write (PNG, 110 dpi) and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+
+
 def _ok(jobs: Sequence[Job], store: Store) -> list[dict[str, Any]]:
     return [r for r in cell_records(jobs, store.records) if r["error"] is None]
 
@@ -80,12 +93,9 @@ def velocity_profiles(exp: Experiment, by_planner: dict[str, list[dict[str, Any]
         ax.set_title(f"{planner} ({len(series)} episodes)", fontsize=9)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("speed [m/s]")
-    for ax in list(axes.flat)[len(by_planner):]:
-        ax.set_visible(False)
+    _hide_unused(axes, len(by_planner))
     fig.suptitle(f"{exp.description}: CAV speed, mean and 95% confidence band", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def deviation_bars(exp: Experiment, by_planner: dict[str, list[dict[str, Any]]],
@@ -114,9 +124,7 @@ def deviation_bars(exp: Experiment, by_planner: dict[str, list[dict[str, Any]]],
                  "cut at 0)",
                  fontsize=9)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def pet_distributions(exp: Experiment, by_planner: dict[str, list[dict[str, Any]]],
@@ -139,12 +147,9 @@ def pet_distributions(exp: Experiment, by_planner: dict[str, list[dict[str, Any]
         ax.set_title(f"{planner}: {share} (n = {pets.size})", fontsize=9)
         ax.set_xlabel(f"PET [s] (last bin: >= {PET_MAX_S - bins[1]:g} s)")
         ax.set_ylabel("events")
-    for ax in list(axes.flat)[len(by_planner):]:
-        ax.set_visible(False)
+    _hide_unused(axes, len(by_planner))
     fig.suptitle(f"{exp.description}: PET of conflicts involving a CAV", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def control_heatmaps(exp: Experiment, by_planner: dict[str, list[dict[str, Any]]],
@@ -170,9 +175,7 @@ def control_heatmaps(exp: Experiment, by_planner: dict[str, list[dict[str, Any]]
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"{exp.description}: control inputs (blank: CAV not on the road)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def _rate_with_ci(row: dict[str, Any], name: str) -> tuple[float, float, float]:
@@ -212,9 +215,7 @@ def sweep_bars(exp: Experiment, rows: dict[tuple[str, str], dict[str, Any]],
     unique = dict(zip(labels, handles, strict=True))
     axes[1].legend(unique.values(), unique.keys(), fontsize=7)
     fig.suptitle(f"{exp.description} (95% Wilson intervals; ◆ paper)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def pet_vs_penetration(exp: Experiment, rows: dict[tuple[str, str], dict[str, Any]],
@@ -239,9 +240,7 @@ def pet_vs_penetration(exp: Experiment, rows: dict[tuple[str, str], dict[str, An
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7)
     ax.set_title("PET violations vs CAV penetration (95% Wilson intervals)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def latency_vs_n(exp: Experiment, latency: dict[tuple[str, str], dict[str, Any]],
@@ -262,9 +261,7 @@ def latency_vs_n(exp: Experiment, latency: dict[tuple[str, str], dict[str, Any]]
     ax.set_ylabel("decision latency [ms]")
     ax.legend(fontsize=7)
     ax.set_title("Decision latency vs N (wall clock, this machine)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def draw_all(out_dir: Path, jobs: Sequence[Job], store: Store) -> list[Path]:
