@@ -10,8 +10,9 @@ calls it; ``ObservationConfig.planner_view``):
   conflict area), as sensors see them; a lane change is seen once it is granted (the car
   moves), a refused request is not (it was only the driver's wish). CAVs are connected and
   share everything (routes, lane plans, arrival times). Of an HDV the view keeps none of its
-  driver's internals: its desired speed and critical gap are the population means of
-  ``HdvConfig`` (:func:`population_means`), and its exit and lane plan are the planners'
+  driver's internals: its desired speed, critical gap, time headway and reaction time are
+  the population means of ``HdvConfig`` over the driver types (:func:`population_means`),
+  its type is normal and it has no failure mode, and its exit and lane plan are the planners'
   guess from what the car shows (:func:`guessed_exits`): the exit it is on once it leaves
   the ring, else the next exit when its indicator is on, else, on the ring, the exit after
   that, and on an entry lane the straight-on exit from the right lane and the left turn from
@@ -29,6 +30,8 @@ Drivers who do not use it never show it (no false signals).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from roundabout_env.config import Params
@@ -36,19 +39,24 @@ from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_ARC, RING
 from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.state import (
     ACTIVE,
+    DRIVER_NORMAL,
     F_CRIT_GAP,
+    F_HEADWAY,
+    F_REACTION,
     F_RING_EXIT_S,
     F_S,
     F_SPAWN_TIME,
     F_V0,
     I_ARM_IN,
     I_ARM_OUT,
+    I_DRIVER_TYPE,
     I_IS_CAV,
     I_LANE,
     I_LC_RESULT,
     I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
+    I_TRAITS,
     WAITING,
     WorldState,
 )
@@ -65,10 +73,36 @@ def indicator_users(n_slots: int, params: Params, rng: np.random.Generator) -> n
     return rng.random(n_slots) < params.observation.indicator_reliability
 
 
-def population_means(params: Params) -> tuple[float, float]:
-    """The HDV population's mean desired speed [m/s] and mean critical gap [s]."""
+@dataclass(frozen=True)
+class PopulationDriver:
+    """The HDV population's mean driver: what a planner assumes of an unknown HDV.
+
+    Attributes:
+        v0: mean desired speed over the driver types [m/s].
+        crit_gap: mean critical gap over the driver types [s].
+        headway: mean IDM time headway over the driver types [s].
+        reaction: mean reaction time [s].
+    """
+
+    v0: float
+    crit_gap: float
+    headway: float
+    reaction: float
+
+
+def population_means(params: Params) -> PopulationDriver:
+    """The HDV population's mean driver (``HdvConfig`` means over the driver-type shares).
+
+    The mean driver is of the normal type and has no failure mode.
+    """
     h = params.hdv
-    return h.v0_mean, 0.5 * (h.crit_gap_min + h.crit_gap_max)
+    shares = np.asarray(h.type_shares)
+    return PopulationDriver(
+        v0=h.v0_mean * float(shares @ np.asarray(h.type_v0_factor)),
+        crit_gap=0.5 * (h.crit_gap_min + h.crit_gap_max)
+        + float(shares @ np.asarray(h.type_crit_gap_shift)),
+        headway=h.time_headway * float(shares @ np.asarray(h.type_headway_factor)),
+        reaction=0.5 * (h.reaction_time_min + h.reaction_time_max) + h.reaction_delay)
 
 
 def _exits_ahead(world: WorldState, params: Params, slots: np.ndarray) -> np.ndarray:
@@ -144,9 +178,13 @@ def sensed_state(world: WorldState, params: Params, showing: np.ndarray) -> Worl
     out.i[:, waiting] = 0
     out.i[I_STATUS, waiting] = WAITING
     seen = np.flatnonzero(hdv & (out.i[I_STATUS] != WAITING))
-    v0, crit_gap = population_means(params)
-    out.f[F_V0, seen] = v0
-    out.f[F_CRIT_GAP, seen] = crit_gap
+    mean = population_means(params)
+    out.f[F_V0, seen] = mean.v0
+    out.f[F_CRIT_GAP, seen] = mean.crit_gap
+    out.f[F_HEADWAY, seen] = mean.headway
+    out.f[F_REACTION, seen] = mean.reaction
+    out.i[I_DRIVER_TYPE, seen] = DRIVER_NORMAL
+    out.i[I_TRAITS, seen] = 0
     exits = guessed_exits(world, params, showing, seen)
     out.i[I_ARM_OUT, seen] = exits
     lane = out.i[I_LANE, seen]

@@ -132,13 +132,62 @@ class HdvConfig:
     (2 sigma_exit^2))`` near each exit [-]."""
     exit_sigma: float = 0.25
     """Angular range ``sigma_exit`` of the exit amplification [rad]."""
+    type_shares: tuple[float, ...] = (0.2, 0.6, 0.2)
+    """Shares of cautious, normal and aggressive drivers, drawn per HDV (our assumption: the
+    20/60/20 split of driving-style clusters; docs/design.md, "Driver types and failure
+    modes") [-]."""
+    type_v0_factor: tuple[float, ...] = (0.9, 1.0, 1.1)
+    """Desired-speed factor of each type, times the driver's drawn desired speed [-]."""
+    type_headway_factor: tuple[float, ...] = (1.3, 1.0, 0.7)
+    """IDM time-headway factor of each type, times ``time_headway`` [-]."""
+    type_crit_gap_shift: tuple[float, ...] = (0.5, 0.0, -0.5)
+    """Critical-gap shift of each type, added to the driver's drawn critical gap [s]."""
+    reaction_time_min: float = 0.7
+    """Per-driver reaction time to a conflicting vehicle (a committed entering or exiting
+    vehicle across its path) is uniform in ``[reaction_time_min, reaction_time_max]``
+    plus ``reaction_delay``: Green (2000), 0.7 s for an expected event to 1.5 s for a
+    surprise [s]."""
+    reaction_time_max: float = 1.5
+    """See ``reaction_time_min`` [s]."""
+    reaction_delay: float = 0.0
+    """Extra reaction time added to every driver's (the stress suite's late-reaction
+    sweep) [s]."""
+    forced_entry_share: float = 0.02
+    """Share of HDV drivers who force their entries: they accept any gap of at least
+    ``forced_crit_gap`` and do not wait for a clearing margin (our assumption) [-]."""
+    forced_crit_gap: float = 1.5
+    """Critical headway of a driver who forces entries [s]."""
+    careless_lc_share: float = 0.05
+    """Share of HDV drivers who change lanes on the ring without checking the rear gap:
+    only a vehicle alongside stops them (our assumption) [-]."""
+    skip_exit_lc_share: float = 0.05
+    """Share of HDV drivers planning to move to the outer lane before leaving who skip the
+    move and cut across the outer lane from the inner one without yielding (our
+    assumption) [-]."""
 
     def __post_init__(self) -> None:
         positive(self, "v0_mean", "time_headway", "min_gap", "accel", "decel", "delta",
                  "brake_max", "crit_gap_min", "crit_gap_max", "exit_gap_factor", "look_ahead",
-                 "exit_sigma")
+                 "exit_sigma", "forced_crit_gap")
         non_negative(self, "v0_spread", "sigma_accel", "sigma_yaw", "exit_gain",
-                     "exit_lane_change_prob")
+                     "exit_lane_change_prob", "reaction_time_min", "reaction_delay")
+        for name in ("forced_entry_share", "careless_lc_share", "skip_exit_lc_share"):
+            share = getattr(self, name)
+            require(0 <= share <= 1, name, share, "a probability in [0, 1]")
+        require(self.reaction_time_min <= self.reaction_time_max, "reaction_time_max",
+                self.reaction_time_max, f">= reaction_time_min = {self.reaction_time_min}")
+        require(len(self.type_shares) == 3 and all(x >= 0 for x in self.type_shares)
+                and abs(sum(self.type_shares) - 1.0) < 1e-9, "type_shares", self.type_shares,
+                "3 non-negative shares (cautious, normal, aggressive) summing to 1")
+        for name in ("type_v0_factor", "type_headway_factor"):
+            value = getattr(self, name)
+            require(len(value) == 3 and all(x > 0 for x in value), name, value,
+                    "3 positive factors (cautious, normal, aggressive)")
+        require(len(self.type_crit_gap_shift) == 3
+                and self.crit_gap_min + min(self.type_crit_gap_shift) > 0,
+                "type_crit_gap_shift", self.type_crit_gap_shift,
+                f"3 shifts [s] (cautious, normal, aggressive) that keep every critical gap "
+                f"positive (crit_gap_min = {self.crit_gap_min})")
         require(self.v0_spread < 1, "v0_spread", self.v0_spread, "< 1")
         require(self.exit_lane_change_prob <= 1, "exit_lane_change_prob",
                 self.exit_lane_change_prob, "a probability in [0, 1]")
@@ -529,6 +578,7 @@ def _kernel_vector(params: Params) -> np.ndarray:
         "mult_v_outer": mult[1], "mult_phi_inner": mult[2], "mult_phi_outer": mult[3],
         "exit_gain": h.exit_gain, "exit_sigma": h.exit_sigma,
         "lane_width": params.road.lane_width, "start_spacing": params.scenario.start_spacing,
+        "forced_crit_gap": h.forced_crit_gap,
     }
     out = np.array([float(values[name]) for name in KERNEL_NAMES])
     out.setflags(write=False)

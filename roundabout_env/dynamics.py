@@ -70,6 +70,7 @@ from roundabout_env.state import (
     COLLIDED,
     EXITED,
     F_ACCEL,
+    F_COMMIT_AGE,
     F_E,
     F_EXIT_TIME,
     F_ODOMETER,
@@ -92,7 +93,9 @@ from roundabout_env.state import (
     I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
+    I_TRAITS,
     OFFROAD,
+    TRAIT_CARELESS_LC,
     WAITING,
     WorldState,
 )
@@ -207,6 +210,17 @@ def lane_change_allowed(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray
     its centre lies within 0.75 lane widths of the target centreline radius (so vehicles on
     entry and exit arcs and vehicles mid-way through a lane change are seen too).
     """
+    return lane_change_allowed_within(fs, ins, ring_radius, kp, v, delta, kp[P_LC_REAR])
+
+
+@njit(cache=True)
+def lane_change_allowed_within(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
+                               kp: np.ndarray, v: int, delta: int, rear_gap: float) -> bool:
+    """:func:`lane_change_allowed` with the rear gap given [m].
+
+    A careless human driver (``TRAIT_CARELESS_LC``) checks only for a vehicle alongside:
+    its rear gap is one vehicle length, centre to centre.
+    """
     if ins[I_STAGE, v] != RING:
         return False
     target = ins[I_LANE, v] + delta
@@ -222,7 +236,7 @@ def lane_change_allowed(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray
         if not assigned and abs(rj - r_t) >= 0.75 * kp[P_LANE_W]:
             continue
         ahead = wrap_pi(math.atan2(fs[F_Y, j], fs[F_X, j]) - theta) * r_t
-        if -kp[P_LC_REAR] < ahead < kp[P_LC_FRONT]:
+        if -rear_gap < ahead < kp[P_LC_FRONT]:
             return False
     return True
 
@@ -492,7 +506,8 @@ def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
             ins[I_PLAN_LANE, v] = ins[I_LANE, v]  # too late: leave from the current lane
         if request[v] == 0:
             continue
-        if lane_change_allowed(fs, ins, ring_radius, kp, v, request[v]) and (
+        rear = kp[P_LEN] if ins[I_TRAITS, v] & TRAIT_CARELESS_LC else kp[P_LC_REAR]
+        if lane_change_allowed_within(fs, ins, ring_radius, kp, v, request[v], rear) and (
                 ins[I_IS_CAV, v] == 1 or lane_change_safe(fs, ins, seg, merge_theta,
                                                           diverge_theta, conflicts,
                                                           ring_radius, kp, v, request[v])):
@@ -530,6 +545,7 @@ def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
         fs[F_YAW_RATE, v] = yaw
         fs[F_ODOMETER, v] += ds
         _advance_segments(fs, ins, seg, merge_theta, diverge_theta, ring_radius, v)
+        fs[F_COMMIT_AGE, v] = fs[F_COMMIT_AGE, v] + dt if ins[I_COMMITTED, v] == 1 else 0.0
         if ins[I_STATUS, v] == ACTIVE:
             update_pose(fs, ins, seg, v)
 

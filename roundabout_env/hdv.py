@@ -16,6 +16,12 @@ planners' predictions all call it.
   once it accepts and could no longer stop comfortably, or on passing the yield point;
   committed vehicles are projected onto the priority stream, so circulating drivers react
   to them (CAVs included).
+* Driver types and failure modes: each HDV's desired speed, time headway (``F_HEADWAY``),
+  critical gap and reaction time (``F_REACTION``) are its own (drawn by type,
+  ``scenarios._draw_driver``). A circulating driver reacts to a committed vehicle across
+  its path only once that vehicle has been committed for the driver's reaction time
+  (``F_COMMIT_AGE``). Failure modes are bits of ``I_TRAITS`` (:func:`gap_accepted`;
+  careless lane changes: ``dynamics.lane_change_allowed_within``).
 * Lateral: a lane keeper steers the relative heading ``phi`` so that the lateral offset
   decays with time constant ``lk_lateral_time``.
 """
@@ -46,11 +52,11 @@ from roundabout_env.kernel_params import (
     P_EXIT_GAIN,
     P_EXIT_GAP_FACTOR,
     P_EXIT_SIGMA,
+    P_FORCED_GAP,
     P_IDM_A,
     P_IDM_B,
     P_IDM_DELTA,
     P_IDM_S0,
-    P_IDM_T,
     P_LEN,
     P_LK_FULLV,
     P_LK_MAXH,
@@ -75,7 +81,10 @@ from roundabout_env.routes import (
 )
 from roundabout_env.state import (
     ACTIVE,
+    F_COMMIT_AGE,
     F_CRIT_GAP,
+    F_HEADWAY,
+    F_REACTION,
     F_RING_EXIT_S,
     F_S,
     F_V,
@@ -89,6 +98,9 @@ from roundabout_env.state import (
     I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
+    I_TRAITS,
+    TRAIT_FORCED_ENTRY,
+    TRAIT_SKIP_EXIT_LC,
 )
 
 FAR = 1.0e6  # gap used when nothing is ahead [m]
@@ -99,12 +111,14 @@ DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the 
 
 
 @njit(cache=True, inline="always")
-def idm_accel(v: float, v0: float, gap: float, v_lead: float, kp: np.ndarray) -> float:
+def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
+              kp: np.ndarray) -> float:
     """IDM acceleration, not yet clipped to the braking limit [m/s^2].
 
     Args:
         v: own speed [m/s].
         v0: desired speed [m/s].
+        headway: safe time headway ``T`` [s].
         gap: bumper-to-bumper gap to the leader (``FAR`` for none) [m].
         v_lead: leader speed [m/s].
         kp: kernel parameters.
@@ -113,7 +127,7 @@ def idm_accel(v: float, v0: float, gap: float, v_lead: float, kp: np.ndarray) ->
     free = 1.0 - (v / v0) ** kp[P_IDM_DELTA]
     if gap >= FAR:
         return a * free
-    s_star = kp[P_IDM_S0] + max(0.0, v * kp[P_IDM_T] + v * (v - v_lead) /
+    s_star = kp[P_IDM_S0] + max(0.0, v * headway + v * (v - v_lead) /
                                 (2.0 * math.sqrt(a * kp[P_IDM_B])))
     g = max(gap, 0.1)
     return a * (free - (s_star / g) ** 2)
@@ -256,13 +270,23 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
     critical gap ``tc`` and no sooner than ``GAP_SAFETY_LAG`` after the driver, accelerating
     at the IDM maximum from its current speed, has cleared the point; or (b) will itself have
     cleared the point ``GAP_SAFETY_LAG`` before the driver gets there.
+
+    Failure modes (``I_TRAITS``): a driver who forces entries accepts, on entering, any
+    priority vehicle arriving no sooner than ``forced_crit_gap``, with no clearing lag; one
+    who skips its exit lane change cuts across the outer lane without yielding.
     """
     exiting = ins[I_STAGE, v] == RING
+    traits = ins[I_TRAITS, v]
+    if exiting and traits & TRAIT_SKIP_EXIT_LC:
+        return True
+    forced = not exiting and traits & TRAIT_FORCED_ENTRY
     length = kp[P_LEN]
     speed = fs[F_V, v]
     v0 = fs[F_V0, v]
     a = kp[P_IDM_A]
     tc = fs[F_CRIT_GAP, v] * (kp[P_EXIT_GAP_FACTOR] if exiting else 1.0)
+    if forced:
+        tc = kp[P_FORCED_GAP]
     for c in range(conflicts.shape[0]):
         d_own = d_minor[c, v]
         if math.isnan(d_own) or (conflicts[c, CF_IS_EXIT] == 1.0) != exiting:
@@ -281,7 +305,7 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
                 return False
             vj = max(fs[F_V, j], 0.1)
             t_arrive = dj / vj
-            after = t_arrive >= tc and t_arrive >= t_own_clear + GAP_SAFETY_LAG
+            after = t_arrive >= tc and (forced or t_arrive >= t_own_clear + GAP_SAFETY_LAG)
             before = (dj + zone_back) / vj + GAP_SAFETY_LAG <= t_own_arrive
             if not (after or before):
                 return False
@@ -345,8 +369,9 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
             dj = d_major[c, j] if minor else d_minor[c, j]
             if math.isnan(dj) or dj < -clear or dj > mine or (dj == mine and j > v):
                 continue
-            if not minor and ins[I_COMMITTED, j] == 0:
-                continue  # a minor vehicle that has not committed yields by itself
+            if not minor and (ins[I_COMMITTED, j] == 0
+                              or fs[F_COMMIT_AGE, j] < fs[F_REACTION, v]):
+                continue  # it yields by itself, or this driver has not yet reacted to it
             g = mine - dj - length
             if g < gap:
                 gap = g
@@ -362,12 +387,13 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
         elif d_yield - 0.5 * length < gap:
             gap = d_yield - 0.5 * length
             v_lead = 0.0
-    accel = idm_accel(fs[F_V, v], fs[F_V0, v], gap, v_lead, kp)
+    accel = idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap, v_lead, kp)
     # Lane plan: move to the planned exit lane while the exit is near enough.
     request = 0
     lane = ins[I_LANE, v]
     plan = ins[I_PLAN_LANE, v]
-    if ins[I_STAGE, v] == RING and plan != lane and fs[F_V, v] >= kp[P_LK_FULLV]:
+    if ins[I_STAGE, v] == RING and plan != lane and fs[F_V, v] >= kp[P_LK_FULLV] and \
+            not ins[I_TRAITS, v] & TRAIT_SKIP_EXIT_LC:
         rem = planned_lane_remaining(fs, ins, ring_radius, diverge_theta, v)
         if LC_WINDOW_MIN <= rem <= LC_WINDOW_MAX:
             request = 1 if plan > lane else -1

@@ -48,6 +48,8 @@ from roundabout_env.state import (
     EXITED,
     F_CRIT_GAP,
     F_EXIT_TIME,
+    F_HEADWAY,
+    F_REACTION,
     F_RING_EXIT_S,
     F_S,
     F_SPAWN_TIME,
@@ -56,12 +58,17 @@ from roundabout_env.state import (
     I_AGENT,
     I_ARM_IN,
     I_ARM_OUT,
+    I_DRIVER_TYPE,
     I_IS_CAV,
     I_LANE,
     I_PARTNER,
     I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
+    I_TRAITS,
+    TRAIT_CARELESS_LC,
+    TRAIT_FORCED_ENTRY,
+    TRAIT_SKIP_EXIT_LC,
     WAITING,
     WorldState,
 )
@@ -127,6 +134,35 @@ def _set_route(st: WorldState, v: int, arm: int, turn: int, is_cav: bool,
     st.f[F_V0, v] = params.dynamics.v_des if is_cav else h.v0_mean * (
         1.0 + rng.uniform(-h.v0_spread, h.v0_spread))
     st.f[F_CRIT_GAP, v] = rng.uniform(h.crit_gap_min, h.crit_gap_max)
+    st.f[F_HEADWAY, v] = h.time_headway
+    if not is_cav:
+        _draw_driver(st, v, rng, params)
+
+
+def _draw_driver(st: WorldState, v: int, rng: np.random.Generator, params: Params) -> None:
+    """Draw the type, reaction time and failure modes of HDV ``v``'s driver.
+
+    The type scales the desired speed and the time headway and shifts the critical gap
+    already drawn; a lane plan to the outer lane must already be set for the skipped exit
+    lane change to apply.
+    """
+    h = params.hdv
+    kind = int(rng.choice(3, p=h.type_shares))
+    st.i[I_DRIVER_TYPE, v] = kind
+    st.f[F_V0, v] *= h.type_v0_factor[kind]
+    st.f[F_HEADWAY, v] = h.time_headway * h.type_headway_factor[kind]
+    st.f[F_CRIT_GAP, v] += h.type_crit_gap_shift[kind]
+    st.f[F_REACTION, v] = rng.uniform(h.reaction_time_min, h.reaction_time_max) \
+        + h.reaction_delay
+    u = rng.random(3)
+    traits = 0
+    if u[0] < h.forced_entry_share:
+        traits |= TRAIT_FORCED_ENTRY
+    if u[1] < h.careless_lc_share:
+        traits |= TRAIT_CARELESS_LC
+    if st.i[I_PLAN_LANE, v] != st.i[I_LANE, v] and u[2] < h.skip_exit_lc_share:
+        traits |= TRAIT_SKIP_EXIT_LC
+    st.i[I_TRAITS, v] = traits
 
 
 def _place_on_entry(st: WorldState, v: int, geo: Geometry, dist: float) -> None:

@@ -28,7 +28,10 @@ F_YAW_RATE = 11  # relative heading rate applied in the last step [rad/s]
 F_SPAWN_TIME = 12  # time at which the vehicle enters the world [s]
 F_EXIT_TIME = 13  # time at which it left (exit, collision, off-road); -1 until then [s]
 F_ODOMETER = 14  # distance driven along its lanes [m]
-N_FLOAT = 15
+F_HEADWAY = 15  # driver's IDM safe time headway (HDV) [s]
+F_REACTION = 16  # driver's reaction time to a conflicting vehicle (HDV) [s]
+F_COMMIT_AGE = 17  # time since it committed at its current yield point, 0 if not [s]
+N_FLOAT = 18
 
 # Int rows.
 I_STAGE = 0  # geometry.ENTRY_LINE ... EXIT_LINE
@@ -42,7 +45,9 @@ I_COMMITTED = 7  # 1 once past the yield point of the current conflict
 I_PARTNER = 8  # vehicle index of the collision partner, -1 if none
 I_LC_RESULT = 9  # last step's lane change: 0 none, 1 granted, -1 refused
 I_AGENT = 10  # agent index of a CAV (cav_<n>), -1 for HDVs
-N_INT = 11
+I_DRIVER_TYPE = 11  # DRIVER_CAUTIOUS, DRIVER_NORMAL, DRIVER_AGGRESSIVE (HDV), -1 for CAVs
+I_TRAITS = 12  # bit set of the driver's failure modes (TRAIT_*), 0 for CAVs
+N_INT = 13
 
 WAITING = 0
 ACTIVE = 1
@@ -51,10 +56,20 @@ COLLIDED = 3
 OFFROAD = 4
 STATUS_NAMES = ("waiting", "active", "exited", "collided", "offroad")
 
+DRIVER_CAUTIOUS = 0
+DRIVER_NORMAL = 1
+DRIVER_AGGRESSIVE = 2
+DRIVER_TYPE_NAMES = ("cautious", "normal", "aggressive")
+
+TRAIT_FORCED_ENTRY = 1  # enters on gaps below the critical headway, without a clearing margin
+TRAIT_CARELESS_LC = 2  # changes lane on the ring without checking the rear gap
+TRAIT_SKIP_EXIT_LC = 4  # skips its planned move to the outer lane and cuts across it to exit
+
 FLOAT_FIELDS = ("s", "e", "phi", "v", "x", "y", "psi", "ring_exit_s", "v0", "crit_gap", "accel",
-                "yaw_rate", "spawn_time", "exit_time", "odometer")
+                "yaw_rate", "spawn_time", "exit_time", "odometer", "headway", "reaction",
+                "commit_age")
 INT_FIELDS = ("stage", "arm_in", "arm_out", "lane", "plan_lane", "is_cav", "status",
-              "committed", "partner", "lc_result", "agent")
+              "committed", "partner", "lc_result", "agent", "driver_type", "traits")
 
 
 @dataclass(eq=False)
@@ -81,6 +96,7 @@ class WorldState:
         i = np.zeros((N_INT, n_vehicles), dtype=np.int64)
         i[I_PARTNER] = -1
         i[I_AGENT] = -1
+        i[I_DRIVER_TYPE] = -1
         return cls(f, i)
 
     @property

@@ -9,7 +9,10 @@ from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
     ACTIVE,
+    DRIVER_NORMAL,
     F_CRIT_GAP,
+    F_HEADWAY,
+    F_REACTION,
     F_RING_EXIT_S,
     F_S,
     F_V,
@@ -17,11 +20,13 @@ from roundabout_env.state import (
     I_AGENT,
     I_ARM_IN,
     I_ARM_OUT,
+    I_DRIVER_TYPE,
     I_IS_CAV,
     I_LANE,
     I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
+    I_TRAITS,
     WorldState,
 )
 
@@ -37,8 +42,13 @@ def params():
 
 def place(st: WorldState, v: int, params, *, stage: int, arm_in: int, arm_out: int, lane: int,
           s: float, speed: float, is_cav: bool, e: float = 0.0, agent: int = -1,
-          crit_gap: float = 3.0) -> None:
-    """Put vehicle slot ``v`` at a hand-chosen place of the lane graph."""
+          crit_gap: float = 3.0, headway: float = 1.5, reaction: float = 0.0,
+          traits: int = 0) -> None:
+    """Put vehicle slot ``v`` at a hand-chosen place of the lane graph.
+
+    An HDV is of the normal type with the given time headway [s], reaction time [s] and
+    failure-mode bits (``TRAIT_*``).
+    """
     geo = params.geometry
     st.i[I_STAGE, v] = stage
     st.i[I_ARM_IN, v] = arm_in
@@ -53,6 +63,10 @@ def place(st: WorldState, v: int, params, *, stage: int, arm_in: int, arm_out: i
     st.f[F_V, v] = speed
     st.f[F_V0, v] = 6.5
     st.f[F_CRIT_GAP, v] = crit_gap
+    st.f[F_HEADWAY, v] = headway
+    st.f[F_REACTION, v] = reaction
+    st.i[I_TRAITS, v] = traits
+    st.i[I_DRIVER_TYPE, v] = -1 if is_cav else DRIVER_NORMAL
     if stage == RING:
         theta = s / geo.ring_radius[lane]
         st.f[F_RING_EXIT_S, v] = ring_exit_arc_length(theta, geo.ring_radius[lane],

@@ -17,17 +17,21 @@ from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
     ACTIVE,
     F_CRIT_GAP,
+    F_HEADWAY,
+    F_REACTION,
     F_RING_EXIT_S,
     F_SPAWN_TIME,
     F_V0,
     I_ARM_IN,
     I_ARM_OUT,
+    I_DRIVER_TYPE,
     I_IS_CAV,
     I_LANE,
     I_LC_RESULT,
     I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
+    I_TRAITS,
     WAITING,
 )
 from tests.conftest import place
@@ -39,6 +43,10 @@ def _perturb_hidden(world, rng, keep_exits_of=None):
     hdv = np.flatnonzero(out.i[I_IS_CAV] == 0)
     out.f[F_V0, hdv] = rng.uniform(3.0, 12.0, hdv.size)
     out.f[F_CRIT_GAP, hdv] = rng.uniform(0.5, 6.0, hdv.size)
+    out.f[F_HEADWAY, hdv] = rng.uniform(0.5, 3.0, hdv.size)
+    out.f[F_REACTION, hdv] = rng.uniform(0.0, 3.0, hdv.size)
+    out.i[I_DRIVER_TYPE, hdv] = rng.integers(0, 3, hdv.size)
+    out.i[I_TRAITS, hdv] = rng.integers(0, 8, hdv.size)
     out.f[F_RING_EXIT_S, hdv] += rng.uniform(1.0, 50.0, hdv.size)
     out.i[I_PLAN_LANE, hdv] = 1 - out.i[I_PLAN_LANE, hdv]
     unseen = hdv[out.i[I_LC_RESULT, hdv] != 1]  # a granted change is seen; a wish is not
@@ -90,12 +98,16 @@ def test_snapshot_shows_hdvs_through_the_population_model_and_cavs_as_they_are()
     env = roundabout_env.parallel_env("case2")
     env.reset(seed=11)
     world, snap = env.world, env.snapshot()
-    v0, crit_gap = population_means(env.params)
+    mean = population_means(env.params)
     hdv = np.flatnonzero((world.i[I_IS_CAV] == 0) & (world.i[I_STATUS] == ACTIVE))
     cav = np.flatnonzero(world.i[I_IS_CAV] == 1)
     assert hdv.size > 0
-    np.testing.assert_array_equal(snap.state.f[F_V0, hdv], v0)
-    np.testing.assert_array_equal(snap.state.f[F_CRIT_GAP, hdv], crit_gap)
+    np.testing.assert_array_equal(snap.state.f[F_V0, hdv], mean.v0)
+    np.testing.assert_array_equal(snap.state.f[F_CRIT_GAP, hdv], mean.crit_gap)
+    np.testing.assert_array_equal(snap.state.f[F_HEADWAY, hdv], mean.headway)
+    np.testing.assert_array_equal(snap.state.f[F_REACTION, hdv], mean.reaction)
+    np.testing.assert_array_equal(snap.state.i[I_TRAITS, hdv], 0)
+    assert np.all(snap.state.i[I_DRIVER_TYPE, hdv] == 1)
     np.testing.assert_array_equal(snap.state.i[I_PLAN_LANE, hdv], world.i[I_LANE, hdv])
     np.testing.assert_array_equal(snap.state.f[:, cav], world.f[:, cav])
     np.testing.assert_array_equal(snap.state.i[:, cav], world.i[:, cav])
