@@ -88,14 +88,14 @@ def test_defaults_draw_no_failure_mode_when_the_shares_are_zero():
 
 def _yield_line_scene(params, traits: int):
     """An HDV 6 m before the right-lane yield line of arm 0, stopping unless it accepts; a
-    CAV on the outer ring lane 2.0 s (16 m at 8 m/s) from the merge point."""
+    CAV on the outer ring lane 3.75 s (30 m at 8 m/s) from the merge point."""
     geo = params.geometry
     st = WorldState.empty(2)
     place(st, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=1, lane=1,
           s=geo.seg[seg_id(ENTRY_LINE, 0, 1), SEG_LEN] - 6.0, speed=4.0, is_cav=False,
           crit_gap=3.0, traits=traits)
     place(st, 1, params, stage=RING, arm_in=3, arm_out=2, lane=1,
-          s=24.0 * geo.merge_theta[0, 1] + 2 * math.pi * 24.0 - 16.0, speed=8.0,
+          s=24.0 * geo.merge_theta[0, 1] + 2 * math.pi * 24.0 - 30.0, speed=8.0,
           is_cav=True, agent=0)
     return st
 
