@@ -8,12 +8,21 @@ one Case 2 GIF episode; ``FIXED_S`` covers start-up, compilation and figures. Th
 episode count is the largest that keeps the estimate within ``MARGIN`` of the budget for
 every planner of the default suite, so the same count is used whichever planners import
 on a given machine.
+
+The ``stress`` suite (:data:`roundabout_bench.experiments.SUITES`) is sized from measured
+episode wall times instead (:data:`CASE2_EPISODE_S`, :data:`DEMAND_EPISODE_S`):
+:func:`stress_estimate` is the suite's wall time on 2 workers, and :data:`STRESS_EPISODES`
+and :data:`STRESS_DEMAND_EPISODES` are the episode counts that keep it at about an hour.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+
+import numpy as np
+
+from roundabout_bench.experiments import EXPERIMENTS, SUITES
 
 BUDGET_S = 15 * 60.0
 """Wall-time budget of the default suite [s]."""
@@ -68,3 +77,64 @@ def default_episodes(planners: Sequence[str], cells: int) -> int:
     per_episode = estimate(planners, cells, 1) - estimate(planners, cells, 0)
     room = MARGIN * BUDGET_S - estimate(planners, cells, 0)
     return max(1, math.floor(room / per_episode))
+
+
+CASE2_EPISODE_S: dict[str, float] = {
+    "mcts-d8": 1.86, "mcts-baseline": 2.08, "nash": 2.43,
+    "stackelberg": 2.41, "ppo": 0.15, "idm": 0.07}
+"""Measured wall time of a Case 2 episode by planner [s] (mean of the second and third of
+three episodes, the first compiling; 1 worker on the shared 2-core machine, 2026-12-15)."""
+DEMAND_FLOWS = (330.0, 495.0)
+"""Arm flows at which :data:`DEMAND_EPISODE_S` was measured [veh/h]."""
+DEMAND_EPISODE_S: dict[str, tuple[float, float]] = {
+    "mcts-d8": (16.3, 61.8), "mcts-baseline": (17.4, 86.6), "nash": (16.0, 113.4),
+    "stackelberg": (14.4, 242.4), "ppo": (0.70, 1.02), "idm": (0.32, 0.97)}
+"""Measured wall time of a ``demand`` episode at each of :data:`DEMAND_FLOWS` by planner
+[s] (mean of 2 episodes, 1 worker, 2026-12-15). The spread between episodes is large: the
+two ``stackelberg`` episodes at 495 veh/h took 47 s and 438 s (the second ran to the time
+limit)."""
+STRESS_EPISODES = 30
+"""Episodes per Case 2 cell of the ``stress`` suite by default (about an hour in all)."""
+STRESS_DEMAND_EPISODES = 6
+"""Episodes per ``stress-demand`` cell of the ``stress`` suite by default."""
+
+
+def job_cost(planner: str, scenario: str, flow: float | None) -> float:
+    """Expected wall time of one episode of ``planner`` [s].
+
+    Measured costs where there are some (:data:`CASE2_EPISODE_S` for every fixed-count
+    scenario, :data:`DEMAND_EPISODE_S` interpolated linearly in the flow, and held constant
+    outside the measured flows), else :func:`episode_cost`, on ``demand`` scaled by the
+    measured ``mcts-d8`` demand cost over its :func:`episode_cost`.
+
+    Args:
+        planner: planner name.
+        scenario: scenario preset.
+        flow: the episode's ``flow`` override [veh/h per arm] (``None``: the preset's 300).
+    """
+    if scenario == "demand":
+        q = 300.0 if flow is None else flow
+        known = planner if planner in DEMAND_EPISODE_S else "mcts-d8"
+        cost = float(np.interp(q, DEMAND_FLOWS, DEMAND_EPISODE_S[known]))
+        return cost if known == planner else cost * episode_cost(planner) / episode_cost(known)
+    return CASE2_EPISODE_S.get(planner, episode_cost(planner))
+
+
+def stress_estimate(planners: Sequence[str], episodes: int, demand_episodes: int,
+                    cores: int = REFERENCE_CORES) -> float:
+    """Estimated wall time of the ``stress`` suite [s] (no GIFs: it has no ``case2`` run).
+
+    Args:
+        planners: planner names.
+        episodes: episodes per Case 2 cell.
+        demand_episodes: episodes per ``demand`` cell.
+        cores: parallel workers.
+    """
+    total = 0.0
+    for name in SUITES["stress"]:
+        exp = EXPERIMENTS[name]
+        n = demand_episodes if exp.scenario == "demand" else episodes
+        for variant in exp.variants:
+            total += n * sum(job_cost(p, exp.scenario, variant.overrides.get("flow"))
+                             for p in planners)
+    return total / cores + FIXED_S

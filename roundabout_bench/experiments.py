@@ -22,6 +22,20 @@ what the planner assumes while the simulated world stays the same.
 * ``demand``: Poisson arrivals at 150, 300 and 450 veh/h per arm (``demand`` preset: 120 s
   of arrivals, 25% CAVs, 180 s limit).
 
+The stress experiments sweep the HDVs' failure modes (``HdvConfig``) on Case 2 and load the
+network with demand; together with ``information`` they are the ``stress`` suite
+(:data:`SUITES`):
+
+* ``stress-forced``: share of drivers forcing their entry (``HdvConfig.forced_entry_share``)
+  0, 2% (the default), 5% and 10%, on Case 2.
+* ``stress-aggressive``: shares of cautious / normal / aggressive drivers
+  (``HdvConfig.type_shares``) (0.2, 0.6, 0.2) (the default), (0.1, 0.5, 0.4) and
+  (0.0, 0.4, 0.6), on Case 2; ``Variant.value`` is the aggressive share.
+* ``stress-reaction``: extra reaction delay of every driver (``HdvConfig.reaction_delay``)
+  0 (the default), 0.5, 1.0 and 1.5 s, on Case 2.
+* ``stress-demand``: the ``demand`` preset at :data:`STRESS_FLOWS`, 60% and 90% of
+  :data:`CALIBRATED_CAPACITY_PER_ARM` per arm.
+
 The ``capacity`` experiment is not an episode suite (no planner, HDVs only, one long run per
 point) and so not in :data:`EXPERIMENTS`: it is :mod:`roundabout_bench.capacity`, which
 ``scripts/capacity.py`` sweeps.
@@ -83,6 +97,28 @@ def _penetration() -> tuple[Variant, ...]:
                                       "hdv_on_ring": min(1, n - c)}, c / n) for c, n in cells)
 
 
+CALIBRATED_CAPACITY_PER_ARM = 550.0
+"""Entry capacity of one arm of the calibrated HDV model [veh/h]. A placeholder until the
+calibration against HCM 2010 (``roundabout_bench.capacity``) gives the measured value; the
+stress flows are shares of it."""
+STRESS_FLOW_SHARES = (0.6, 0.9)
+"""Demand of ``stress-demand`` as shares of :data:`CALIBRATED_CAPACITY_PER_ARM` [-]."""
+STRESS_FLOWS = tuple(share * CALIBRATED_CAPACITY_PER_ARM for share in STRESS_FLOW_SHARES)
+"""Arm flows of ``stress-demand`` (the ``demand`` preset's ``flow``) [veh/h per arm]."""
+FORCED_ENTRY_SHARES = (0.0, 0.02, 0.05, 0.10)
+"""Levels of ``stress-forced`` (``HdvConfig.forced_entry_share``) [-]."""
+TYPE_SHARES = ((0.2, 0.6, 0.2), (0.1, 0.5, 0.4), (0.0, 0.4, 0.6))
+"""Levels of ``stress-aggressive``: cautious / normal / aggressive shares
+(``HdvConfig.type_shares``) [-]."""
+REACTION_DELAYS = (0.0, 0.5, 1.0, 1.5)
+"""Levels of ``stress-reaction`` (``HdvConfig.reaction_delay``) [s]."""
+
+
+def _types(shares: tuple[float, float, float]) -> Variant:
+    name = "types=" + "/".join(f"{x:g}" for x in shares)
+    return Variant(name, {"type_shares": shares}, shares[2])
+
+
 EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("case1", "case1", (Variant(DEFAULT),), "Case 1: 4 CAVs (ROP 100%)"),
     Experiment("case2", "case2", (Variant(DEFAULT),), "Case 2: 4 CAVs + 4 HDVs (ROP 50%)"),
@@ -109,10 +145,33 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("demand", "demand",
                tuple(Variant(f"flow={q:g}", {"flow": q}, q) for q in (150.0, 300.0, 450.0)),
                "Poisson demand per arm, 25% CAVs, 180 s", "flow per arm [veh/h]"),
+    Experiment("stress-forced", "case2",
+               tuple(Variant(f"forced={x:g}", {"forced_entry_share": x}, x)
+                     for x in FORCED_ENTRY_SHARES),
+               "Case 2, share of HDVs forcing their entry", "forced-entry share [-]"),
+    Experiment("stress-aggressive", "case2", tuple(map(_types, TYPE_SHARES)),
+               "Case 2, cautious/normal/aggressive HDV shares", "aggressive share [-]"),
+    Experiment("stress-reaction", "case2",
+               tuple(Variant(f"delay={x:g}", {"reaction_delay": x}, x)
+                     for x in REACTION_DELAYS),
+               "Case 2, extra HDV reaction delay", "reaction delay [s]"),
+    Experiment("stress-demand", "demand",
+               tuple(Variant(f"flow={q:g}", {"flow": q}, q) for q in STRESS_FLOWS),
+               f"Poisson demand at {'% and '.join(f'{100 * x:g}' for x in STRESS_FLOW_SHARES)}%"
+               " of the calibrated capacity per arm", "flow per arm [veh/h]"),
 )}
 
 DEFAULT_EXPERIMENTS = ("case1", "case2")
 """The default suite's experiments."""
+
+SUITES: dict[str, tuple[str, ...]] = {
+    "default": DEFAULT_EXPERIMENTS,
+    "stress": ("stress-forced", "stress-aggressive", "stress-reaction", "information",
+               "stress-demand"),
+}
+"""Named experiment lists (``scripts/benchmark.py --suite``)."""
+STRESS_PLANNERS = ("mcts-d8", "mcts-baseline", "nash", "stackelberg", "idm", "ppo")
+"""Planners of the ``stress`` suite when ``--planners`` is not given."""
 
 
 def experiment(name: str) -> Experiment:

@@ -57,8 +57,13 @@ class Job:
         return self.planner, self.experiment, self.variant
 
 
+DEMAND_SCENARIO = "demand"
+"""Scenario preset whose cells take ``demand_episodes`` (``--demand-episodes``)."""
+
+
 def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: int,
-              base_seed: int, extra: dict[str, Any] | None = None) -> list[Job]:
+              base_seed: int, extra: dict[str, Any] | None = None,
+              demand_episodes: int | None = None) -> list[Job]:
     """Every job of a run, episode index outermost so that all cells progress together.
 
     Args:
@@ -67,13 +72,18 @@ def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: i
         episodes: episodes per cell.
         base_seed: the run's seed.
         extra: overrides applied to every experiment (``--override``).
+        demand_episodes: episodes per cell of the experiments on the ``demand`` preset
+            (``None``: ``episodes``). Episode ``i`` has the same seed in every cell, so the
+            cells with fewer episodes share the first seeds of the others.
 
     Raises:
-        ValueError: ``episodes < 1``, an unknown experiment, or an ``extra`` key that a
-            variant also sets.
+        ValueError: ``episodes`` or ``demand_episodes`` < 1, an unknown experiment, or an
+            ``extra`` key that a variant also sets.
     """
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    demand_episodes = episodes if demand_episodes is None else demand_episodes
+    for label, n in (("episodes", episodes), ("demand_episodes", demand_episodes)):
+        if n < 1:
+            raise ValueError(f"{label} must be >= 1, got {n}")
     extra = dict(extra or {})
     cells = []
     for name in experiment_names:
@@ -84,6 +94,9 @@ def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: i
                 raise ValueError(f"override {clash} clashes with experiment {name!r}, "
                                  f"variant {variant.name!r}, which sets it itself")
             cells.append((exp, variant))
+    count = {exp.name: demand_episodes if exp.scenario == DEMAND_SCENARIO else episodes
+             for exp, _ in cells}
     return [Job(planner, exp.name, variant.name, exp.scenario, i, base_seed,
                 episode_seed(base_seed, i), {**variant.overrides, **extra}, extra)
-            for i in range(episodes) for exp, variant in cells for planner in planner_names]
+            for i in range(max(episodes, demand_episodes)) for exp, variant in cells
+            if i < count[exp.name] for planner in planner_names]

@@ -20,6 +20,25 @@ Definitions (CAVs only; rates are fractions):
 * ``min_distance``: least footprint distance between a CAV and any vehicle over all episodes
   [m]; ``min_distance_mean`` / ``_std``: of the per-episode least distances.
 * ``cav_exited_share``: CAVs that left at their exit over CAVs that entered.
+* ``min_ttc_median``: median over the episodes of the episode's least CAV time-to-collision
+  as a follower (``per_cav`` ``min_ttc``, :func:`roundabout_env.metrics.ttc`) [s]; an
+  episode in which no CAV ever closes in on a leader counts as infinite (``inf`` when at
+  least half are such).
+* ``min_ttc_below_share``: share of episodes whose least CAV TTC is below
+  :data:`TTC_THRESHOLD` (1.5 s), with its 95% Wilson interval ``_ci_low`` / ``_ci_high``.
+* ``cav_delay_ratio_mean``: mean over the CAVs that exited (pooled over the episodes) of
+  travel time over free-flow travel time, the distance the CAV drove on the road divided by
+  the CAVs' desired speed ``DynamicsConfig.v_des`` (``per_cav`` ``free_flow_time``) [-]:
+  1 is driving the route at ``v_des`` throughout (start-up from a lower speed included in
+  the delay; below 1 means faster than ``v_des``). ``cav_delay_mean``: the mean of travel
+  time minus free-flow travel time over the same CAVs [s].
+* ``throughput_veh_h``: vehicles (CAVs and HDVs) that left at their exit per hour of
+  simulated time, pooled (total exits over total episode duration) [veh/h]. On ``demand``
+  the episode runs past the arrival window (120 s of arrivals, 180 s limit), so compare
+  it with ``4 * flow * 120 / duration``; on fixed-count scenarios ``exited_share`` is the
+  analogue.
+* ``exited_share``: vehicles (CAVs and HDVs) that left at their exit over those that
+  entered, pooled over the episodes.
 * ``episodes``: finished episodes; ``errors``: error records (not in any other column).
 * ``paper_*``: the paper's published values (``roundabout_bench.paper``), empty where it
   has none.
@@ -28,6 +47,7 @@ Definitions (CAVs only; rates are fractions):
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -47,6 +67,9 @@ SUMMARY_COLUMNS = (
     "avg_speed_mean", "avg_speed_std", "trajectory_deviation_mean", "trajectory_deviation_std",
     "min_distance", "min_distance_mean", "min_distance_std", "cav_exited_share",
     "cav_travel_time_mean", "collisions_c2c", "collisions_c2h", "collisions_h2h",
+    "min_ttc_median", "min_ttc_below_share", "min_ttc_below_share_ci_low",
+    "min_ttc_below_share_ci_high", "cav_delay_ratio_mean", "cav_delay_mean",
+    "throughput_veh_h", "exited_share",
     *PAPER_COLUMNS)
 LATENCY_COLUMNS = ("planner", "experiment", "variant", "episodes", "decisions",
                    "decision_latency_median_ms", "decision_latency_p95_ms",
@@ -54,6 +77,8 @@ LATENCY_COLUMNS = ("planner", "experiment", "variant", "episodes", "decisions",
                    "paper_decision_latency_mean_ms")
 
 Cell = tuple[str, str, str]
+TTC_THRESHOLD = 1.5
+"""Least time-to-collision below which an episode counts in ``min_ttc_below_share`` [s]."""
 
 
 def cells(jobs: Sequence[Job]) -> dict[Cell, list[Job]]:
@@ -75,6 +100,38 @@ def _cav_min_distance(record: dict[str, Any]) -> float | None:
     values = [c["min_distance"] for c in record["metrics"]["per_cav"]
               if c["min_distance"] is not None]
     return min(values) if values else None
+
+
+def _cav_min_ttc(metrics: dict[str, Any]) -> float:
+    """The episode's least CAV TTC [s], ``inf`` when no CAV ever closed in on a leader."""
+    values = [c["min_ttc"] for c in metrics["per_cav"] if c["min_ttc"] is not None]
+    return min(values, default=math.inf)
+
+
+def _exited(metrics: dict[str, Any]) -> int:
+    """Vehicles that left at their exit (from the share in records older than ``n_exited``)."""
+    if "n_exited" in metrics:
+        return metrics["n_exited"]
+    return round((metrics["exit_share"] or 0.0) * metrics["n_vehicles"])
+
+
+def _efficiency(metrics: list[dict[str, Any]]) -> dict[str, Any]:
+    """The TTC, delay and throughput columns (see the module docstring)."""
+    ttcs = [_cav_min_ttc(m) for m in metrics]
+    below = sum(t < TTC_THRESHOLD for t in ttcs)
+    pairs = [(c["travel_time"], c["free_flow_time"]) for m in metrics for c in m["per_cav"]
+             if c["travel_time"] is not None and c.get("free_flow_time")]
+    duration = sum(m["duration"] for m in metrics)
+    entered = sum(m["n_vehicles"] for m in metrics)
+    exited = sum(_exited(m) for m in metrics)
+    low, high = wilson(below, len(ttcs))
+    return {"min_ttc_median": float(np.median(ttcs)) if ttcs else None,
+            "min_ttc_below_share": below / len(ttcs) if ttcs else None,
+            "min_ttc_below_share_ci_low": low, "min_ttc_below_share_ci_high": high,
+            "cav_delay_ratio_mean": mean_std([t / f for t, f in pairs])[0],
+            "cav_delay_mean": mean_std([t - f for t, f in pairs])[0],
+            "throughput_veh_h": 3600.0 * exited / duration if duration > 0 else None,
+            "exited_share": exited / entered if entered else None}
 
 
 def summary_row(cell: Cell, recs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -109,7 +166,8 @@ def summary_row(cell: Cell, recs: list[dict[str, Any]]) -> dict[str, Any]:
            "cav_travel_time_mean": mean_std(travel)[0],
            "collisions_c2c": sum(m["collisions"]["C2C"] for m in metrics),
            "collisions_c2h": sum(m["collisions"]["C2H"] for m in metrics),
-           "collisions_h2h": sum(m["collisions"]["H2H"] for m in metrics)}
+           "collisions_h2h": sum(m["collisions"]["H2H"] for m in metrics),
+           **_efficiency(metrics)}
     return {**row, **paper_values(planner, experiment, variant)}
 
 
@@ -194,7 +252,32 @@ def markdown(rows: list[dict[str, Any]], latency: list[dict[str, Any]], command:
               "Latency is wall-clock time per decision on the machine that ran this "
               "(also in `latency.csv`); everything else is in `summary.csv` and is "
               "reproducible for the seed.", ""]
-    return "\n".join(lines)
+    return "\n".join(lines + _stress_table(rows))
+
+
+def _stress_table(rows: list[dict[str, Any]]) -> list[str]:
+    """The second table of ``summary.md``: safety margins and efficiency."""
+    head = ("| planner | experiment | variant | collision % [95% CI] | PET < 1 s % | "
+            f"min TTC s (median) | TTC < {TTC_THRESHOLD:g} s % of episodes [95% CI] | "
+            "CAV delay (travel / free-flow time) | CAV delay s | throughput veh/h | "
+            "vehicles exited % |")
+    lines = ["## Safety margins and efficiency", "", head,
+             "|" + " --- |" * (head.count("|") - 1)]
+    for row in rows:
+        lines.append(
+            f"| {row['planner']} | {row['experiment']} | {row['variant']} | "
+            f"{_rate(row, 'collision_rate')} | {_pct(row['pet_violation_rate']) or 'n/a'} | "
+            f"{_num(row['min_ttc_median'], 2)} | {_rate(row, 'min_ttc_below_share')} | "
+            f"{_num(row['cav_delay_ratio_mean'], 2)} | {_num(row['cav_delay_mean'], 1)} | "
+            f"{_num(row['throughput_veh_h'], 0)} | {_pct(row['exited_share'])} |")
+    lines += ["", "Least CAV time-to-collision as a follower per episode (median over the "
+              "episodes; `inf`: no CAV closed in on a leader in at least half of them) and the "
+              f"share of episodes where it fell below {TTC_THRESHOLD:g} s; CAV delay: travel "
+              "time over, and minus, the CAV's free-flow travel time (the distance it drove "
+              "at the desired speed `v_des`), over the CAVs that exited; throughput: vehicles "
+              "exited per hour of simulated time; vehicles exited: share of the vehicles "
+              "(CAVs and HDVs) that entered.", ""]
+    return lines
 
 
 def write_summary(out_dir: Path, jobs: Sequence[Job], store: Store,

@@ -132,6 +132,16 @@ class HdvConfig:
     (2 sigma_exit^2))`` near each exit [-]."""
     exit_sigma: float = 0.25
     """Angular range ``sigma_exit`` of the exit amplification [rad]."""
+    forced_entry_share: float = 0.02
+    """Share of drivers who force their entry into a gap they would otherwise refuse [-]."""
+    type_shares: tuple[float, float, float] = (0.2, 0.6, 0.2)
+    """Shares of cautious, normal and aggressive drivers [-]."""
+    reaction_delay: float = 0.0
+    """Extra reaction delay added to every driver [s]."""
+    careless_lc_share: float = 0.05
+    """Share of drivers who change lanes without checking the target lane's gap [-]."""
+    skip_exit_lc_share: float = 0.05
+    """Share of drivers who skip their planned lane change before leaving [-]."""
 
     def __post_init__(self) -> None:
         positive(self, "v0_mean", "time_headway", "min_gap", "accel", "decel", "delta",

@@ -116,5 +116,6 @@ def run_episode(scenario: str = "case2", policy: Any = None, seed: int = 0, *,
     if renderer is not None:
         renderer.close()
     log = recorder.log()
-    return EpisodeResult(scenario, seed, log, summarize(log), log.n_steps - 1,
+    metrics = summarize(log, free_speed=params.dynamics.v_des)
+    return EpisodeResult(scenario, seed, log, metrics, log.n_steps - 1,
                          time.perf_counter() - start, decision_times)

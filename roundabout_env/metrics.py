@@ -166,6 +166,18 @@ def travel_time(log: EpisodeLog) -> np.ndarray:
     return np.where(completion(log), log.exit_time - log.spawn_time, np.nan)
 
 
+def path_length(log: EpisodeLog) -> np.ndarray:
+    """``[V]`` distance each slot's centre covered on the road [m].
+
+    The sum of the straight-line steps between consecutive records at which the slot is
+    present (so its waiting time before entering adds nothing).
+    """
+    present = present_mask(log)
+    both = present[1:] & present[:-1]
+    steps = np.hypot(np.diff(log.x, axis=0), np.diff(log.y, axis=0))
+    return np.where(both, steps, 0.0).sum(axis=0)
+
+
 def _num(value: float) -> float | None:
     """A JSON number: a python float, ``None`` when undefined (nan) or infinite."""
     value = float(value)
@@ -184,8 +196,15 @@ def _pet_block(events: list[PetEvent], threshold: float) -> dict[str, Any]:
             "min_pet": _num(min((e.pet for e in events), default=math.nan))}
 
 
-def summarize(log: EpisodeLog, pet_threshold: float = 1.0) -> dict[str, Any]:
+def summarize(log: EpisodeLog, pet_threshold: float = 1.0,
+              free_speed: float | None = None) -> dict[str, Any]:
     """All episode metrics as a JSON-ready dict (python scalars, lists and dicts only).
+
+    Args:
+        log: the episode's records.
+        pet_threshold: PET below which a conflict is a violation [s].
+        free_speed: the CAVs' free-flow speed (``DynamicsConfig.v_des``) [m/s], for
+            ``free_flow_time``; ``None`` leaves it ``None``.
 
     Undefined or infinite values (no event, nobody exited, never closing in) are ``None``.
     Means over vehicles take each slot once (its own mean over its active records) and
@@ -196,11 +215,13 @@ def summarize(log: EpisodeLog, pet_threshold: float = 1.0) -> dict[str, Any]:
     (events involving a CAV) and ``pet_all`` (each ``{"events", "violations",
     "violation_rate", "min_pet" [s]}``), ``pet_threshold`` [s], ``min_distance`` [m],
     ``cav_avg_speed`` and ``hdv_avg_speed`` [m/s], ``cav_mean_deviation`` [m],
-    ``cav_exit_share`` and ``exit_share`` [-], ``mean_travel_time`` and
-    ``cav_mean_travel_time`` [s] (over the slots that exited), and ``per_cav``: one dict per
-    CAV slot that entered, sorted by agent index, with ``agent``, ``slot``, ``avg_speed``,
-    ``mean_deviation``, ``max_deviation``, ``exited``, ``travel_time``, ``min_ttc``,
-    ``min_distance``.
+    ``cav_exit_share`` and ``exit_share`` [-], ``n_exited`` (slots that left at their exit),
+    ``mean_travel_time`` and ``cav_mean_travel_time`` [s] (over the slots that exited), and
+    ``per_cav``: one dict per CAV slot that entered, sorted by agent index, with ``agent``,
+    ``slot``, ``avg_speed``, ``mean_deviation``, ``max_deviation``, ``exited``,
+    ``travel_time`` [s], ``min_ttc`` [s], ``min_distance`` [m], ``path_length`` [m]
+    (:func:`path_length`) and ``free_flow_time`` [s]: ``path_length / free_speed`` of a CAV
+    that exited, the time its route would take at the free-flow speed throughout.
     """
     col = collisions(log)
     cav = log.is_cav != 0
@@ -213,13 +234,17 @@ def summarize(log: EpisodeLog, pet_threshold: float = 1.0) -> dict[str, Any]:
     done = completion(log)
     travel = travel_time(log)
     ttc_min = ttc(log)
+    length = path_length(log)
+    free = (np.where(done, length / free_speed, np.nan) if free_speed is not None
+            else np.full(length.shape, np.nan))
     cavs = np.flatnonzero(cav & entered)
     hdvs = np.flatnonzero(~cav & entered)
     all_in = np.flatnonzero(entered)
     per_cav = [{"agent": int(log.agent[v]), "slot": int(v), "avg_speed": _num(speed[v]),
                 "mean_deviation": _num(dev_mean[v]), "max_deviation": _num(dev_max[v]),
                 "exited": bool(done[v]), "travel_time": _num(travel[v]),
-                "min_ttc": _num(ttc_min[v]), "min_distance": _num(md_per[v])}
+                "min_ttc": _num(ttc_min[v]), "min_distance": _num(md_per[v]),
+                "path_length": _num(length[v]), "free_flow_time": _num(free[v])}
                for v in sorted(cavs, key=lambda v: (int(log.agent[v]), int(v)))]
     return {
         "scenario": log.scenario,
@@ -237,6 +262,7 @@ def summarize(log: EpisodeLog, pet_threshold: float = 1.0) -> dict[str, Any]:
         "cav_mean_deviation": _mean(dev_mean[cavs]),
         "cav_exit_share": _num(done[cavs].mean()) if cavs.size else None,
         "exit_share": _num(done[all_in].mean()) if all_in.size else None,
+        "n_exited": int(done[all_in].sum()),
         "mean_travel_time": _mean(travel[all_in]),
         "cav_mean_travel_time": _mean(travel[cavs]),
         "per_cav": per_cav,

@@ -4,6 +4,7 @@
     python scripts/benchmark.py --episodes 100 --out results/paper      # paper-size run
     python scripts/benchmark.py --planners mcts-d8,nash --experiments penetration,scaling
     python scripts/benchmark.py --backend ray --address auto            # on a Ray cluster
+    python scripts/benchmark.py --suite stress --out results/stress     # the stress suite
 
 Planners are registered names (``planners.names()``) or ``module:attribute`` factory paths;
 experiments are those of ``roundabout_bench.experiments``. Episode ``i`` of every cell
@@ -25,6 +26,17 @@ the finished episodes stay recorded, and the exit status is 128 + the signal's n
 The default suite (no ``--planners``): every planner of ``DEFAULT_PLANNERS`` that can be
 constructed here, on ``case1`` and ``case2``, with the episode count that
 ``roundabout_bench.budget`` fits in 15 minutes on 2 cores.
+
+``--suite NAME`` runs a named experiment list (``roundabout_bench.experiments.SUITES``)
+instead of ``--experiments``. ``--suite stress`` is the failure-mode sweeps on Case 2
+(``stress-forced``, ``stress-aggressive``, ``stress-reaction``), ``information`` and the two
+``stress-demand`` flows; without ``--planners`` it runs ``STRESS_PLANNERS`` (those that can
+be constructed here), and without ``--episodes`` / ``--demand-episodes`` the counts of
+``budget.STRESS_EPISODES`` / ``budget.STRESS_DEMAND_EPISODES`` (sized for about an hour on 2
+cores). ``--demand-episodes N`` (any run) sets the episodes per cell of the experiments on
+the ``demand`` preset, which cost several times a Case 2 episode:
+
+    python scripts/benchmark.py --suite stress --episodes 100 --demand-episodes 30
 """
 
 from __future__ import annotations
@@ -43,9 +55,9 @@ from types import FrameType
 import planners
 from roundabout_bench import backends, budget
 from roundabout_bench.cli import parse_override
-from roundabout_bench.experiments import DEFAULT_EXPERIMENTS, EXPERIMENTS
+from roundabout_bench.experiments import DEFAULT_EXPERIMENTS, EXPERIMENTS, STRESS_PLANNERS, SUITES
 from roundabout_bench.figures import draw_all
-from roundabout_bench.jobs import Job, make_jobs
+from roundabout_bench.jobs import DEMAND_SCENARIO, Job, make_jobs
 from roundabout_bench.progress import Progress
 from roundabout_bench.runner import Outcome, error_record, execute, make_planner, render_gif
 from roundabout_bench.store import Store
@@ -81,13 +93,13 @@ def _split(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
-def _constructible(names: tuple[str, ...]) -> list[str]:
+def _constructible(names: tuple[str, ...], suite: str) -> list[str]:
     usable = []
     for name in names:
         try:
             make_planner(name)
         except Exception as exc:
-            sys.stderr.write(f"default suite: skipping planner {name!r} "
+            sys.stderr.write(f"{suite} suite: skipping planner {name!r} "
                              f"({type(exc).__name__}: {exc})\n")
         else:
             usable.append(name)
@@ -133,11 +145,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--planners", type=_split,
                         help=f"comma-separated; registered: {', '.join(planners.names())} "
                              "(or module:attribute); default: the default suite's")
-    parser.add_argument("--experiments", type=_split, default=list(DEFAULT_EXPERIMENTS),
+    chosen = parser.add_mutually_exclusive_group()
+    chosen.add_argument("--experiments", type=_split,
                         help=f"comma-separated, of {', '.join(EXPERIMENTS)}; default "
                              f"{','.join(DEFAULT_EXPERIMENTS)}")
+    chosen.add_argument("--suite", choices=SUITES,
+                        help="a named experiment list: " + "; ".join(
+                            f"{k}: {','.join(v)}" for k, v in SUITES.items())
+                        + f" (stress: planners {','.join(STRESS_PLANNERS)} by default)")
     parser.add_argument("--episodes", type=int,
-                        help="episodes per cell (default: what the 15-minute budget allows)")
+                        help="episodes per cell (default: what the 15-minute budget allows; "
+                             f"--suite stress: {budget.STRESS_EPISODES})")
+    parser.add_argument("--demand-episodes", type=int,
+                        help="episodes per cell of the experiments on the demand preset "
+                             "(default: --episodes; --suite stress without --episodes: "
+                             f"{budget.STRESS_DEMAND_EPISODES})")
     parser.add_argument("--seed", type=int, default=0, help="base seed S (default 0)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="parallel workers (default: the CPU count; 1 runs in-process)")
@@ -163,11 +185,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     start = time.perf_counter()
+    stress = args.suite == "stress"
+    if args.experiments is None:
+        args.experiments = list(SUITES[args.suite or "default"])
     for name in args.experiments:
         if name not in EXPERIMENTS:
             parser.error(f"unknown experiment {name!r}; known: {', '.join(EXPERIMENTS)}")
     if args.planners is None:
-        names = _constructible(DEFAULT_PLANNERS)
+        names = (_constructible(STRESS_PLANNERS, "stress") if stress
+                 else _constructible(DEFAULT_PLANNERS, "default"))
     else:
         names = args.planners
         for name in names:
@@ -178,10 +204,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("no planner to run")
     cells = len({(e, v.name) for e in DEFAULT_EXPERIMENTS for v in EXPERIMENTS[e].variants})
     default_n = budget.default_episodes(DEFAULT_PLANNERS, cells)
-    episodes = args.episodes if args.episodes is not None else default_n
+    if stress and args.episodes is None:
+        episodes = budget.STRESS_EPISODES
+        demand_episodes = (budget.STRESS_DEMAND_EPISODES if args.demand_episodes is None
+                           else args.demand_episodes)
+    else:
+        episodes = args.episodes if args.episodes is not None else default_n
+        demand_episodes = args.demand_episodes
     extra = dict(args.override)
     try:
-        jobs = make_jobs(names, args.experiments, episodes, args.seed, extra)
+        jobs = make_jobs(names, args.experiments, episodes, args.seed, extra, demand_episodes)
         for job in {(j.scenario, json.dumps(j.overrides, sort_keys=True)): j
                     for j in jobs}.values():
             make_params(job.scenario, **job.overrides)
@@ -193,12 +225,16 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"dropped {store.drop_errors()} error records to run them again\n")
     todo = [j for j in jobs if j.key not in store.records]
     n_cells = len({(j.experiment, j.variant) for j in jobs})
-    rest = sum(budget.episode_cost(j.planner) for j in todo) / args.workers + budget.FIXED_S
+    rest = sum(budget.job_cost(j.planner, j.scenario, j.overrides.get("flow"))
+               for j in todo) / args.workers + budget.FIXED_S
+    demand = any(j.scenario == DEMAND_SCENARIO for j in jobs)
+    counts = (f"{episodes}, demand cells {demand_episodes}"
+              if demand and demand_episodes not in (None, episodes) else f"{episodes}")
     sys.stderr.write(
-        f"{len(jobs)} episodes ({', '.join(names)} x {n_cells} cells x {episodes}), "
+        f"{len(jobs)} episodes ({', '.join(names)} x {n_cells} cells x {counts}), "
         f"{len(jobs) - len(todo)} already in {args.out}; estimate for the rest: "
-        f"{rest / 60:.1f} min on {args.workers} workers (assumed latencies of "
-        "roundabout_bench/budget.py)\n")
+        f"{rest / 60:.1f} min on {args.workers} workers (measured or assumed episode costs "
+        "of roundabout_bench/budget.py)\n")
     if not args.report_only:
         try:
             _run_episodes(args, jobs, store)
@@ -222,7 +258,13 @@ def main(argv: list[str] | None = None) -> int:
     if errors:
         sys.stderr.write(f"{errors} episodes have error records (see 'error' in "
                          f"{store.path}); --retry-errors runs them again\n")
-    if args.episodes is None:
+    if args.episodes is None and stress:
+        sys.stderr.write(
+            f"stress suite: {episodes} episodes per Case 2 cell and {demand_episodes} per "
+            "demand cell (estimated "
+            f"{budget.stress_estimate(STRESS_PLANNERS, episodes, demand_episodes) / 60:.0f} "
+            "min on 2 cores with every stress planner)\n")
+    if args.episodes is None and not stress:
         paper = budget.estimate(DEFAULT_PLANNERS, cells, budget.PAPER_EPISODES)
         sys.stderr.write(
             f"default suite: {default_n} episodes per cell (budget "

@@ -77,7 +77,9 @@ def test_tiny_suite_writes_every_output(tiny):
     rows = summary(out)
     assert len(rows) == 56 and all(row["episodes"] == "2" and row["errors"] == "0"
                                    for row in rows)
-    assert (out / "summary.md").read_text().count("\n| idm |") == 28
+    # Two tables (the main figures, then safety margins and efficiency), 28 rows each.
+    assert (out / "summary.md").read_text().count("\n| idm |") == 56
+    assert "min TTC s (median)" in (out / "summary.md").read_text()
     latency = (out / "latency.csv").read_text().splitlines()
     assert len(latency) == 57 and "decision_latency_median_ms" in latency[0]
     figures = {p.name for p in (out / "figures").iterdir()}
@@ -88,6 +90,59 @@ def test_tiny_suite_writes_every_output(tiny):
                  "idm_case2_ep0.gif", "benchmark_fakes_KeepSpeed_case2_ep0.gif"}
     assert figures == expected
     assert all((out / "figures" / f).stat().st_size > 1000 for f in figures)
+
+
+def test_cav_free_flow_time_is_the_driven_distance_at_v_des():
+    import planners
+    from roundabout_env.episode import run_episode
+
+    result = run_episode("case2", planners.make("idm"), 0)
+    cavs = result.metrics["per_cav"]
+    exited = [c for c in cavs if c["exited"]]
+    assert exited and all(c["path_length"] > 10.0 for c in cavs)
+    assert result.metrics["n_exited"] >= len(exited)
+    for c in exited:
+        assert c["free_flow_time"] == pytest.approx(c["path_length"] / 6.0)
+        assert c["travel_time"] > 0.5 * c["free_flow_time"]
+    assert all(c["free_flow_time"] is None for c in cavs if not c["exited"])
+
+
+def test_stress_suite_runs_its_cells_at_two_episode_counts(tmp_path):
+    run(tmp_path, "--suite", "stress", "--planners", f"idm,{FAKE}", "--episodes", "2",
+        "--demand-episodes", "1", *SHORT, "--no-figures", "--no-gif")
+    recs = records(tmp_path)
+    demand = [r for r in recs if r["experiment"] == "stress-demand"]
+    # 13 Case 2 cells (4 + 3 + 4 + 2) x 2 planners x 2 episodes, 2 demand cells x 2 x 1.
+    assert len(recs) == 56 and len(demand) == 4
+    assert {r["episode"] for r in demand} == {0}
+    assert {r["overrides"]["flow"] for r in demand} == {330.0, 495.0}
+    assert {r["experiment"] for r in recs} == {"stress-forced", "stress-aggressive",
+                                               "stress-reaction", "information",
+                                               "stress-demand"}
+    assert {tuple(r["overrides"]["type_shares"]) for r in recs
+            if r["experiment"] == "stress-aggressive"} == {(0.2, 0.6, 0.2), (0.1, 0.5, 0.4),
+                                                           (0.0, 0.4, 0.6)}
+    rows = summary(tmp_path)
+    assert len(rows) == 30
+    assert {row["episodes"] for row in rows if row["experiment"] == "stress-demand"} == {"1"}
+    assert {row["episodes"] for row in rows if row["experiment"] != "stress-demand"} == {"2"}
+    assert all(row["throughput_veh_h"] and row["min_ttc_median"] for row in rows)
+
+
+def test_stress_suite_defaults_and_exclusive_experiments(tmp_path, capsys):
+    main = _main()
+    assert main(["--out", str(tmp_path), "--suite", "stress", "--report-only", "--no-figures",
+                 "--no-progress"]) == 0
+    rows = summary(tmp_path)
+    from roundabout_bench import budget
+    from roundabout_bench.experiments import STRESS_PLANNERS
+    assert [row["planner"] for row in rows[:len(STRESS_PLANNERS)]] == list(STRESS_PLANNERS)
+    assert len(rows) == 15 * len(STRESS_PLANNERS)
+    err = capsys.readouterr().err
+    assert (f"{budget.STRESS_EPISODES}, demand cells {budget.STRESS_DEMAND_EPISODES}"
+            in err)
+    with pytest.raises(SystemExit):
+        main(["--out", str(tmp_path), "--suite", "stress", "--experiments", "case2"])
 
 
 def test_seeds_are_shared_and_variants_applied(tiny):
