@@ -27,6 +27,8 @@ if TYPE_CHECKING:
 
 NOISE_MODELS = ("lane_specific", "lane_agnostic", "none")
 REWARD_MODELS = ("paper", "interim")
+ARRIVALS = ("distance", "meet")
+"""Values of :attr:`ScenarioConfig.arrival`."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +167,9 @@ class ScenarioConfig:
     """Number of HDVs."""
     hdv_on_ring: int = 0
     """How many of the HDVs start circulating on the ring instead of on an entry lane."""
+    cav_on_ring: int = 0
+    """How many of the CAVs start circulating on the ring instead of on an entry lane
+    (fixed-count presets)."""
     time_limit: float = 60.0
     """Episode length; the env truncates after it [s]."""
     start_dist_min: float = 8.0
@@ -177,6 +182,21 @@ class ScenarioConfig:
     """Largest start speed [m/s]."""
     start_spacing: float = 10.0
     """Smallest centre distance between two vehicles starting in the same lane [m]."""
+    arrival: str = "distance"
+    """How the fixed-count presets time the vehicles that start on an entry lane:
+    ``"distance"``, all on the road at ``t = 0``, ``start_dist_min`` to ``start_dist_max``
+    before the yield line; ``"meet"``, each timed to meet a circulating vehicle
+    (``scenarios.meeting_arrival``): at its start speed it reaches a conflict point of its
+    entry when a vehicle on the ring (one circulating at ``t = 0`` or an earlier entering
+    one, at its start speed) passes it, give or take ``meet_jitter``; one that can meet
+    nobody falls back to ``"distance"``. One whose start would lie beyond the entry lane
+    enters at the lane start later (status ``WAITING``)."""
+    meet_jitter: float = 0.5
+    """``arrival = "meet"``: half-width of the uniform offset of an arrival time from the
+    meeting [s]."""
+    meet_horizon: float = 12.0
+    """``arrival = "meet"``: latest yield-line arrival a meeting is timed for, so that late
+    arrivals can still leave within ``time_limit`` [s]."""
     u_turn_prob: float = 0.1
     """Probability of a U-turn route; the other three turns share the rest equally [-]."""
     flow: float = 0.0
@@ -202,10 +222,14 @@ class ScenarioConfig:
                     name, value, "an integer >= 0")
         require(self.hdv_on_ring <= self.n_hdv, "hdv_on_ring", self.hdv_on_ring,
                 f"<= n_hdv = {self.n_hdv}")
+        require(isinstance(self.cav_on_ring, int) and not isinstance(self.cav_on_ring, bool)
+                and 0 <= self.cav_on_ring <= self.n_cav, "cav_on_ring", self.cav_on_ring,
+                f"an integer in [0, n_cav = {self.n_cav}]")
+        require(self.arrival in ARRIVALS, "arrival", self.arrival, f"one of {ARRIVALS}")
         positive(self, "time_limit", "start_dist_min", "start_dist_max", "start_spacing",
-                 "demand_duration")
+                 "demand_duration", "meet_horizon")
         non_negative(self, "start_speed_min", "start_speed_max", "u_turn_prob", "flow",
-                     "cav_share")
+                     "cav_share", "meet_jitter")
         require(self.start_dist_min <= self.start_dist_max, "start_dist_max",
                 self.start_dist_max, f">= start_dist_min = {self.start_dist_min}")
         require(self.start_speed_min <= self.start_speed_max, "start_speed_max",

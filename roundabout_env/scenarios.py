@@ -2,9 +2,10 @@
 
 Presets (override any :class:`~roundabout_env.config.ScenarioConfig` field by keyword):
 
-* ``case1``: 4 CAVs, one from each arm at once (paper Case 1, ROP 100%).
-* ``case2``: 4 CAVs, one per arm, and 4 HDVs, two of them already circulating (Case 2,
-  ROP 50%).
+* ``case1``: 4 CAVs (paper Case 1, ROP 100%), two circulating at ``t = 0`` and two entering
+  from distinct arms, timed to meet circulating vehicles (``arrival = "meet"``, below).
+* ``case2``: 4 CAVs, one per arm, and 4 HDVs, two of them circulating at ``t = 0`` (Case 2,
+  ROP 50%); the six entering vehicles are timed to meet circulating ones.
 * ``penetration``: any ``n_cav`` / ``n_hdv`` (default 2 / 4), vehicles spread over the arms.
 * ``hdv_only``: 8 HDVs and no CAV (runs through the core; the PettingZoo env refuses it).
 * ``single``: 1 CAV and 4 HDVs, for the single-agent Gymnasium env.
@@ -17,6 +18,25 @@ Presets (override any :class:`~roundabout_env.config.ScenarioConfig` field by ke
   and ``conflict_flow`` veh/h of Poisson arrivals on the arm upstream of a single
   saturated arm, driving straight on or left so that all of them pass in front of it.
 
+Arrivals of the fixed-count presets (``arrival``): with ``"distance"`` every entering
+vehicle is on its entry lane at ``t = 0``, ``start_dist_min`` to ``start_dist_max`` before
+the yield line. With ``"meet"``, as at a busy roundabout, entering vehicles arrive when
+somebody is circulating: the circulating vehicles are placed first, then each entering
+vehicle in turn is timed so that, at its start speed, it reaches a conflict point of its
+entry (where its entry arc crosses the outer ring lane or merges into its own) when a
+vehicle already placed (circulating at ``t = 0``, or an earlier entering one once on the
+ring) passes that point at its own start speed: one such meeting, with a yield-line arrival
+between ``start_dist_min / speed`` and ``meet_horizon``, is drawn uniformly, offset by a
+uniform draw in ``+- meet_jitter``. The start distance is then ``speed * arrival`` (at least
+``start_dist_min``); an HDV whose start lies beyond the entry lane enters at the lane start
+later (``WAITING`` with that spawn time), while a CAV is only timed for meetings it can
+reach from its entry lane, so that every agent is in the world from ``t = 0``. A vehicle
+with no meeting in its window (nobody passes its conflict points, or only too early or too
+late) starts at a drawn distance as with ``"distance"``; one within ``start_spacing`` of a
+vehicle of its lane starts that far behind the last one.
+The meetings are predictions at constant speed: drivers and planners that brake or
+accelerate can avoid them, blind CAVs mostly cannot.
+
 Routes: the turn (1 right, 2 straight, 3 left, 4 U-turn; the exit arm is ``entry + turn``
 counter-clockwise) is drawn with ``u_turn_prob`` for the U-turn and equal shares for the
 rest. Turns 1 and 2 use the right entry lane and the outer ring lane, turns 3 and 4 the left
@@ -27,13 +47,19 @@ to move to the outer lane before leaving. Every random choice comes from the gen
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from roundabout_env.config import Params, ScenarioConfig, apply_overrides
 from roundabout_env.dynamics import spawn_waiting, update_pose
 from roundabout_env.geometry import (
+    CF_IS_EXIT,
+    CF_MAJOR_S,
+    CF_MAJOR_SEG,
+    CF_MINOR_S,
+    CF_MINOR_SEG,
+    ENTRY_ARC,
     ENTRY_LINE,
     N_ARMS,
     RING,
@@ -67,8 +93,8 @@ from roundabout_env.state import (
 )
 
 PRESETS: dict[str, dict[str, Any]] = {
-    "case1": {"n_cav": 4, "n_hdv": 0},
-    "case2": {"n_cav": 4, "n_hdv": 4, "hdv_on_ring": 2},
+    "case1": {"n_cav": 4, "n_hdv": 0, "cav_on_ring": 2, "arrival": "meet"},
+    "case2": {"n_cav": 4, "n_hdv": 4, "hdv_on_ring": 2, "arrival": "meet"},
     "penetration": {"n_cav": 2, "n_hdv": 4, "hdv_on_ring": 1},
     "hdv_only": {"n_cav": 0, "n_hdv": 8, "hdv_on_ring": 2},
     "single": {"n_cav": 1, "n_hdv": 4, "hdv_on_ring": 2},
@@ -165,6 +191,86 @@ def _place_on_ring(st: WorldState, v: int, geo: Geometry, rng: np.random.Generat
         theta, radius, geo.diverge_theta[st.i[I_ARM_OUT, v], lane])
 
 
+class RingVisit(NamedTuple):
+    """A vehicle's predicted pass along its ring lane, at its start speed.
+
+    Attributes:
+        lane: ring lane (0 inner, 1 outer).
+        s_in: ring arc length where it is at ``t_in``, in ``[0, circumference)`` [m].
+        s_out: unwrapped ring arc length where it leaves the ring (``>= s_in``) [m].
+        t_in: time it is at ``s_in`` [s].
+        speed: its start speed, held in the prediction [m/s].
+    """
+
+    lane: int
+    s_in: float
+    s_out: float
+    t_in: float
+    speed: float
+
+    def pass_time(self, lane: int, s: float, circumference: float) -> float | None:
+        """Time it passes arc length ``s`` of ring lane ``lane`` [s]; ``None`` if it does not."""
+        if lane != self.lane:
+            return None
+        ds = (s - self.s_in) % circumference
+        if self.s_in + ds > self.s_out:
+            return None
+        return self.t_in + ds / self.speed
+
+
+def entry_visit(st: WorldState, v: int, geo: Geometry, t_yield: float) -> RingVisit:
+    """The ring pass of entering vehicle ``v`` that reaches its yield line at ``t_yield``."""
+    arm, lane = int(st.i[I_ARM_IN, v]), int(st.i[I_LANE, v])
+    speed = float(st.f[F_V, v])
+    theta = float(geo.merge_theta[arm, lane])
+    radius = float(geo.ring_radius[lane])
+    s_out = ring_exit_arc_length(theta, radius,
+                                 float(geo.diverge_theta[st.i[I_ARM_OUT, v], lane]))
+    arc = geo.seg[seg_id(ENTRY_ARC, arm, lane), SEG_LEN]
+    return RingVisit(lane, radius * theta, s_out, t_yield + arc / speed, speed)
+
+
+def meeting_arrival(st: WorldState, v: int, geo: Geometry, visits: list[RingVisit],
+                     rng: np.random.Generator, sc: ScenarioConfig) -> float | None:
+    """A yield-line arrival time of entering vehicle ``v`` that meets a circulating vehicle.
+
+    Every pass of a vehicle in ``visits`` over a conflict point of ``v``'s entry arc (the
+    crossing of the outer lane from the left entry lane, the merge into its own ring lane)
+    gives the time ``v`` reaches its yield line, at its start speed, if it is to be at that
+    point at the same moment. One of those times between ``start_dist_min / speed`` and
+    ``meet_horizon`` is chosen uniformly, plus a uniform offset in ``+- meet_jitter``. A CAV's
+    window ends ``meet_jitter`` before it would have to start beyond its entry lane, so that
+    every agent is in the world from ``t = 0`` (what ``baselines.core_world.CoreWorld`` simulates).
+
+    Returns:
+        The arrival time [s], or ``None`` if no pass can be met.
+    """
+    speed = float(st.f[F_V, v])
+    arm, lane = int(st.i[I_ARM_IN, v]), int(st.i[I_LANE, v])
+    arc_sid = seg_id(ENTRY_ARC, arm, lane)
+    cf = geo.conflicts
+    rows = cf[(cf[:, CF_MINOR_SEG] == arc_sid) & (cf[:, CF_IS_EXIT] == 0)]
+    earliest = sc.start_dist_min / speed
+    latest = sc.meet_horizon
+    if st.i[I_IS_CAV, v]:
+        length = geo.seg[seg_id(ENTRY_LINE, arm, lane), SEG_LEN]
+        latest = min(latest, length / speed - sc.meet_jitter)
+    times = []
+    for row in rows:
+        ring_lane = int(row[CF_MAJOR_SEG])
+        circumference = geo.seg[seg_id(RING, 0, ring_lane), SEG_LEN]
+        for visit in visits:
+            t = visit.pass_time(ring_lane, float(row[CF_MAJOR_S]), circumference)
+            if t is None:
+                continue
+            arrival = t - row[CF_MINOR_S] / speed
+            if earliest <= arrival <= latest:
+                times.append(arrival)
+    if not times:
+        return None
+    return times[int(rng.integers(len(times)))] + rng.uniform(-sc.meet_jitter, sc.meet_jitter)
+
+
 def initial_state(params: Params, rng: np.random.Generator) -> WorldState:
     """Draw the initial world of a scenario.
 
@@ -194,28 +300,52 @@ def _fixed_state(params: Params, rng: np.random.Generator, geo: Geometry) -> Wor
     n = sc.n_cav + sc.n_hdv
     st = WorldState.empty(n)
     is_cav = [True] * sc.n_cav + [False] * sc.n_hdv
-    on_ring = [False] * (n - sc.hdv_on_ring) + [True] * sc.hdv_on_ring
+    on_ring = ([True] * sc.cav_on_ring + [False] * (n - sc.cav_on_ring - sc.hdv_on_ring)
+               + [True] * sc.hdv_on_ring)
+    order = list(range(n))
+    if sc.arrival == "meet":
+        # Circulating vehicles first, so that the entering ones can be timed to meet them.
+        order = [v for v in order if on_ring[v]] + [v for v in order if not on_ring[v]]
     # CAVs take the arms in a random order, one per arm first; entry HDVs follow.
     arms = [int(a) for a in rng.permutation(N_ARMS)]
     lane_dists: dict[tuple[int, int], list[float]] = {}
     ring_taken: list[tuple[int, float]] = []
+    visits: list[RingVisit] = []
     n_entry = 0
-    for v in range(n):
+    for v in order:
         arm = arms[n_entry % N_ARMS] if not on_ring[v] else int(rng.integers(N_ARMS))
         _set_route(st, v, arm, _draw_route(rng, sc), is_cav[v], rng, params)
-        st.f[F_V, v] = rng.uniform(sc.start_speed_min, sc.start_speed_max)
+        speed = rng.uniform(sc.start_speed_min, sc.start_speed_max)
+        st.f[F_V, v] = speed
         st.i[I_STATUS, v] = ACTIVE
         if on_ring[v]:
             _place_on_ring(st, v, geo, rng, ring_taken, sc.start_spacing)
+            lane = int(st.i[I_LANE, v])
+            visits.append(RingVisit(lane, float(st.f[F_S, v]), float(st.f[F_RING_EXIT_S, v]),
+                                    0.0, speed))
             continue
         n_entry += 1
-        key = (arm, int(st.i[I_LANE, v]))
-        dist = rng.uniform(sc.start_dist_min, sc.start_dist_max)
+        lane = int(st.i[I_LANE, v])
+        key = (arm, lane)
+        arrival = meeting_arrival(st, v, geo, visits, rng, sc) if sc.arrival == "meet" \
+            else None
+        if arrival is None:
+            dist = rng.uniform(sc.start_dist_min, sc.start_dist_max)
+        else:
+            dist = max(sc.start_dist_min, speed * arrival)
         taken = lane_dists.setdefault(key, [])
         if any(abs(dist - d) < sc.start_spacing for d in taken):
             dist = max(taken) + sc.start_spacing
-        taken.append(dist)
-        _place_on_entry(st, v, geo, dist)
+        length = geo.seg[seg_id(ENTRY_LINE, arm, lane), SEG_LEN]
+        if dist > length:
+            # Not on the map yet: it enters at the lane start when it would have reached it.
+            st.f[F_SPAWN_TIME, v] = (dist - length) / speed
+            st.i[I_STATUS, v] = WAITING
+            _place_on_entry(st, v, geo, length)
+        else:
+            taken.append(dist)
+            _place_on_entry(st, v, geo, dist)
+        visits.append(entry_visit(st, v, geo, dist / speed))
     st.i[I_AGENT, :sc.n_cav] = np.arange(sc.n_cav)
     return st
 

@@ -61,13 +61,16 @@ def test_bad_config_names_the_field():
 
 @pytest.mark.skipif(not SHIPPED_PPO.exists(), reason="no shipped PPO model")
 def test_shipped_ppo_beats_random_on_case1():
+    """On the Case 1 draws the shipped policy was trained on: four CAVs entering 8-30 m
+    before the yield line (it predates the arrivals timed to meet circulating vehicles)."""
     ppo = planners.make("ppo")
     assert isinstance(ppo, SB3Policy)
     seeds = range(5)
     exits = {"ppo": [], "random": []}
     for name, planner in (("ppo", ppo), ("random", RandomPlanner())):
         for s in seeds:
-            exits[name].append(run_episode("case1", planner, seed=s).metrics["cav_exit_share"])
+            exits[name].append(run_episode("case1", planner, seed=s, arrival="distance",
+                                           cav_on_ring=0).metrics["cav_exit_share"])
     assert np.mean(exits["ppo"]) >= 0.9 > np.mean(exits["random"])
 
 
