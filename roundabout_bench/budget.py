@@ -95,7 +95,7 @@ two ``stackelberg`` episodes at 495 veh/h took 47 s and 438 s (the second ran to
 limit)."""
 STRESS_EPISODES = 30
 """Episodes per Case 2 cell of the ``stress`` suite by default (about an hour in all)."""
-STRESS_DEMAND_EPISODES = 6
+STRESS_DEMAND_EPISODES = 3
 """Episodes per ``stress-demand`` cell of the ``stress`` suite by default."""
 
 

@@ -34,7 +34,7 @@ network with demand; together with ``information`` they are the ``stress`` suite
 * ``stress-reaction``: extra reaction delay of every driver (``HdvConfig.reaction_delay``)
   0 (the default), 0.5, 1.0 and 1.5 s, on Case 2.
 * ``stress-demand``: the ``demand`` preset at :data:`STRESS_FLOWS`, 60% and 90% of
-  :data:`CALIBRATED_CAPACITY_PER_ARM` per arm.
+  :data:`CAPACITY_PER_ARM` per arm.
 
 The ``capacity`` experiment is not an episode suite (no planner, HDVs only, one long run per
 point) and so not in :data:`EXPERIMENTS`: it is :mod:`roundabout_bench.capacity`, which
@@ -97,13 +97,14 @@ def _penetration() -> tuple[Variant, ...]:
                                       "hdv_on_ring": min(1, n - c)}, c / n) for c, n in cells)
 
 
-CALIBRATED_CAPACITY_PER_ARM = 550.0
-"""Entry capacity of one arm of the calibrated HDV model [veh/h]. A placeholder until the
-calibration against HCM 2010 (``roundabout_bench.capacity``) gives the measured value; the
-stress flows are shares of it."""
+CAPACITY_PER_ARM = 800.0
+"""Entry capacity of one arm of the default HDV model [veh/h]: the all-arms-saturated
+point of ``python scripts/capacity.py --seeds 3`` (799 veh/h entering per arm, 2026-12-15,
+``docs/capacity.csv``); the stress flows are shares of it. The drivers are not yet
+calibrated to HCM 2010 (issue #13): re-measure this when they are."""
 STRESS_FLOW_SHARES = (0.6, 0.9)
-"""Demand of ``stress-demand`` as shares of :data:`CALIBRATED_CAPACITY_PER_ARM` [-]."""
-STRESS_FLOWS = tuple(share * CALIBRATED_CAPACITY_PER_ARM for share in STRESS_FLOW_SHARES)
+"""Demand of ``stress-demand`` as shares of :data:`CAPACITY_PER_ARM` [-]."""
+STRESS_FLOWS = tuple(share * CAPACITY_PER_ARM for share in STRESS_FLOW_SHARES)
 """Arm flows of ``stress-demand`` (the ``demand`` preset's ``flow``) [veh/h per arm]."""
 FORCED_ENTRY_SHARES = (0.0, 0.02, 0.05, 0.10)
 """Levels of ``stress-forced`` (``HdvConfig.forced_entry_share``) [-]."""
@@ -158,7 +159,7 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("stress-demand", "demand",
                tuple(Variant(f"flow={q:g}", {"flow": q}, q) for q in STRESS_FLOWS),
                f"Poisson demand at {'% and '.join(f'{100 * x:g}' for x in STRESS_FLOW_SHARES)}%"
-               " of the calibrated capacity per arm", "flow per arm [veh/h]"),
+               " of the measured capacity per arm", "flow per arm [veh/h]"),
 )}
 
 DEFAULT_EXPERIMENTS = ("case1", "case2")

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from roundabout_bench.experiments import STRESS_FLOWS
+
 ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
 SCRIPT = ROOT / "scripts" / "benchmark.py"
@@ -115,7 +117,7 @@ def test_stress_suite_runs_its_cells_at_two_episode_counts(tmp_path):
     # 13 Case 2 cells (4 + 3 + 4 + 2) x 2 planners x 2 episodes, 2 demand cells x 2 x 1.
     assert len(recs) == 56 and len(demand) == 4
     assert {r["episode"] for r in demand} == {0}
-    assert {r["overrides"]["flow"] for r in demand} == {330.0, 495.0}
+    assert {r["overrides"]["flow"] for r in demand} == set(STRESS_FLOWS)
     assert {r["experiment"] for r in recs} == {"stress-forced", "stress-aggressive",
                                                "stress-reaction", "information",
                                                "stress-demand"}

@@ -11,7 +11,7 @@ import pytest
 from roundabout_bench import budget
 from roundabout_bench.cli import parse_override
 from roundabout_bench.experiments import (
-    CALIBRATED_CAPACITY_PER_ARM,
+    CAPACITY_PER_ARM,
     EXPERIMENTS,
     SUITES,
     experiment,
@@ -127,8 +127,8 @@ def test_stress_experiments_set_the_hdv_failure_modes():
         (0.02, (0.2, 0.6, 0.2), 0.0)
     demand = EXPERIMENTS["stress-demand"]
     flows = [make_params(demand.scenario, **v.overrides).scenario.flow for v in demand.variants]
-    assert flows == pytest.approx([0.6 * CALIBRATED_CAPACITY_PER_ARM,
-                                   0.9 * CALIBRATED_CAPACITY_PER_ARM])
+    assert flows == pytest.approx([0.6 * CAPACITY_PER_ARM,
+                                   0.9 * CAPACITY_PER_ARM])
     assert demand.scenario == "demand" and all(
         EXPERIMENTS[e].scenario == "case2" for e in ("stress-forced", "stress-aggressive",
                                                      "stress-reaction", "information"))
@@ -155,7 +155,7 @@ def test_demand_cells_take_their_own_episode_count():
 
 
 def test_stress_budget_fits_about_an_hour():
-    from roundabout_bench.experiments import STRESS_PLANNERS
+    from roundabout_bench.experiments import STRESS_FLOWS, STRESS_PLANNERS
 
     hour = budget.stress_estimate(STRESS_PLANNERS, budget.STRESS_EPISODES,
                                   budget.STRESS_DEMAND_EPISODES)
@@ -163,7 +163,7 @@ def test_stress_budget_fits_about_an_hour():
     # By hand: 13 Case 2 cells and the two demand flows, measured costs, 2 cores.
     case2 = sum(budget.CASE2_EPISODE_S[p] for p in STRESS_PLANNERS)
     demand = sum(budget.job_cost(p, "demand", q) for p in STRESS_PLANNERS
-                 for q in (330.0, 495.0))
+                 for q in STRESS_FLOWS)
     assert budget.stress_estimate(STRESS_PLANNERS, 10, 3) == pytest.approx(
         (13 * 10 * case2 + 3 * demand) / 2 + budget.FIXED_S)
     assert budget.job_cost("mcts-d8", "demand", 330.0) == \

@@ -131,13 +131,15 @@ def _latest(st: WorldState, v: int, sc, geo) -> float:
     return min(sc.meet_horizon, length / st.f[F_V, v] - sc.meet_jitter)
 
 
-def _arrivals(scenario: str, **overrides) -> list[tuple[float | None, bool, float]]:
+def _arrivals(scenario: str, **overrides) -> list[tuple[float | None, bool, float, bool]]:
     """Every entering vehicle's arrival, against the meetings it could be timed for.
 
     Returns:
         Per entering vehicle: its arrival minus the nearest meeting with a vehicle placed
         before it (``None`` if none) [s]; whether one of those meetings lies in the window
-        ``[start_dist_min / speed, latest]`` (:func:`_latest`); its distance to the yield line [m].
+        ``[start_dist_min / speed, latest]`` (:func:`_latest`); its distance to the yield line
+        [m]; whether an entering vehicle placed before it uses the same entry lane (it may
+        have had to start behind that one).
     """
     params = make_params(scenario, **overrides)
     sc, geo = params.scenario, params.geometry
@@ -148,39 +150,44 @@ def _arrivals(scenario: str, **overrides) -> list[tuple[float | None, bool, floa
         visits = [RingVisit(int(st.i[I_LANE, v]), float(st.f[F_S, v]),
                             float(st.f[F_RING_EXIT_S, v]), 0.0, float(st.f[F_V, v]))
                   for v in ring]
+        lanes: set[tuple[int, int]] = set()
         for v in np.flatnonzero(st.i[I_STAGE] != RING):
+            lane = (int(st.i[I_ARM_IN, v]), int(st.i[I_LANE, v]))
             arrival = _yield_arrival(st, v, geo)
             meetings = _meetings(st, v, geo, visits)
             earliest = sc.start_dist_min / st.f[F_V, v]
             out.append((min((arrival - m for m in meetings), key=abs) if meetings else None,
                         any(earliest <= m <= _latest(st, v, sc, geo) for m in meetings),
-                        arrival * float(st.f[F_V, v])))
+                        arrival * float(st.f[F_V, v]), lane in lanes))
+            lanes.add(lane)
             visits.append(entry_visit(st, v, geo, arrival))
     return out
 
 
-@pytest.mark.parametrize(("scenario", "share"), [("case1", 1.0), ("case2", 0.75)])
-def test_entering_vehicles_are_timed_to_meet_circulating_ones(scenario, share):
+@pytest.mark.parametrize("scenario", ["case1", "case2"])
+def test_entering_vehicles_are_timed_to_meet_circulating_ones(scenario):
     sc = make_params(scenario).scenario
     arrivals = _arrivals(scenario, meet_jitter=0.0)
-    meetable = [offset for offset, allowed, _ in arrivals if allowed]
+    meetable = [offset for offset, allowed, _, _ in arrivals if allowed]
     # Every vehicle with a meeting in the window is timed for one, unless it had to start
     # behind a vehicle of its lane (case2 only: in case1 each entry lane has one vehicle).
     assert len(meetable) >= 0.3 * len(arrivals)
-    assert sum(abs(offset) < 1e-9 for offset in meetable) >= share * len(meetable)
+    alone = [offset for offset, allowed, _, shared in arrivals if allowed and not shared]
+    assert len(alone) >= 0.5 * len(meetable)
+    assert all(abs(offset) < 1e-9 for offset in alone)
     if scenario == "case1":
         assert all(sc.start_dist_min <= dist <= sc.start_dist_max + 1e-9
-                   for _, allowed, dist in arrivals if not allowed)
+                   for _, allowed, dist, _ in arrivals if not allowed)
     # Drawn at a distance instead, hardly any vehicle meets another exactly.
-    drawn = [o for o, _, _ in _arrivals(scenario, arrival="distance") if o is not None]
+    drawn = [o for o, _, _, _ in _arrivals(scenario, arrival="distance") if o is not None]
     assert sum(abs(o) < 1e-9 for o in drawn) <= 0.05 * len(drawn)
 
 
 def test_arrival_offsets_are_uniform_within_the_jitter():
     jitter = 0.8
     offsets = np.array([o for scenario in ("case1", "case2")
-                        for o, allowed, _ in _arrivals(scenario, meet_jitter=jitter)
-                        if allowed])
+                        for o, allowed, _, shared in _arrivals(scenario, meet_jitter=jitter)
+                        if allowed and not shared])
     inside = offsets[np.abs(offsets) <= jitter + 1e-9]
     assert inside.size >= 0.8 * offsets.size
     # Uniform on [-jitter, jitter]: mean 0, standard deviation jitter / sqrt(3), quartiles
