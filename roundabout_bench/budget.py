@@ -95,7 +95,7 @@ two ``stackelberg`` episodes at 495 veh/h took 47 s and 438 s (the second ran to
 limit)."""
 STRESS_EPISODES = 30
 """Episodes per Case 2 cell of the ``stress`` suite by default (about an hour in all)."""
-STRESS_DEMAND_EPISODES = 3
+STRESS_DEMAND_EPISODES = 2
 """Episodes per ``stress-demand`` cell of the ``stress`` suite by default."""
 
 
@@ -103,8 +103,9 @@ def job_cost(planner: str, scenario: str, flow: float | None) -> float:
     """Expected wall time of one episode of ``planner`` [s].
 
     Measured costs where there are some (:data:`CASE2_EPISODE_S` for every fixed-count
-    scenario, :data:`DEMAND_EPISODE_S` interpolated linearly in the flow, and held constant
-    outside the measured flows), else :func:`episode_cost`, on ``demand`` scaled by the
+    scenario, :data:`DEMAND_EPISODE_S` interpolated linearly in the flow, extrapolated
+    along the same line above the highest measured flow and held constant below the
+    lowest), else :func:`episode_cost`, on ``demand`` scaled by the
     measured ``mcts-d8`` demand cost over its :func:`episode_cost`.
 
     Args:
@@ -115,7 +116,9 @@ def job_cost(planner: str, scenario: str, flow: float | None) -> float:
     if scenario == "demand":
         q = 300.0 if flow is None else flow
         known = planner if planner in DEMAND_EPISODE_S else "mcts-d8"
-        cost = float(np.interp(q, DEMAND_FLOWS, DEMAND_EPISODE_S[known]))
+        (q0, q1), (c0, c1) = DEMAND_FLOWS, DEMAND_EPISODE_S[known]
+        cost = c1 + (q - q1) * (c1 - c0) / (q1 - q0) if q > q1 else \
+            float(np.interp(q, DEMAND_FLOWS, DEMAND_EPISODE_S[known]))
         return cost if known == planner else cost * episode_cost(planner) / episode_cost(known)
     return CASE2_EPISODE_S.get(planner, episode_cost(planner))
 

@@ -168,6 +168,10 @@ def test_stress_budget_fits_about_an_hour():
         (13 * 10 * case2 + 3 * demand) / 2 + budget.FIXED_S)
     assert budget.job_cost("mcts-d8", "demand", 330.0) == \
         budget.DEMAND_EPISODE_S["mcts-d8"][0]
+    (q0, q1), (c0, c1) = budget.DEMAND_FLOWS, budget.DEMAND_EPISODE_S["mcts-d8"]
+    assert budget.job_cost("mcts-d8", "demand", q1 + 100.0) == pytest.approx(
+        c1 + 100.0 * (c1 - c0) / (q1 - q0))  # extrapolated above the measured flows
+    assert budget.job_cost("mcts-d8", "demand", q0 - 100.0) == c0  # held below them
     assert budget.job_cost("idm", "case1", None) == budget.CASE2_EPISODE_S["idm"]
     assert budget.job_cost("sac", "case1", None) == budget.episode_cost("sac")
     assert budget.job_cost("sac", "demand", 330.0) == pytest.approx(
