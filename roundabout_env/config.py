@@ -107,6 +107,14 @@ class HdvConfig:
     """Per-driver critical gap is uniform in ``[crit_gap_min, crit_gap_max]`` [s]."""
     crit_gap_max: float = 4.5
     """See ``crit_gap_min`` [s]."""
+    gap_clear_margin: float = 0.5
+    """A priority vehicle must reach a conflict point no sooner than this after the entering
+    driver, at full IDM acceleration, has cleared it (``hdv.gap_accepted``); replaces the
+    fixed 1 s lag; chosen from capacity runs, not measured [s]."""
+    yield_decel_max: float = 3.5
+    """Strongest braking of a circulating driver for a committed entering vehicle once it is
+    past its yield point (late, bounded yielding); an assumption below ``brake_max``
+    [m/s^2]."""
     exit_gap_factor: float = 0.6
     """Critical gap for crossing the outer lane when leaving from the inner lane, as a share
     of the driver's entry critical gap [-]."""
@@ -136,7 +144,12 @@ class HdvConfig:
     def __post_init__(self) -> None:
         positive(self, "v0_mean", "time_headway", "min_gap", "accel", "decel", "delta",
                  "brake_max", "crit_gap_min", "crit_gap_max", "exit_gap_factor", "look_ahead",
-                 "exit_sigma")
+                 "exit_sigma", "yield_decel_max")
+        require(isinstance(self.gap_clear_margin, (int, float))
+                and math.isfinite(self.gap_clear_margin), "gap_clear_margin",
+                self.gap_clear_margin, "a finite number")
+        require(self.yield_decel_max <= self.brake_max, "yield_decel_max", self.yield_decel_max,
+                f"<= brake_max = {self.brake_max}")
         non_negative(self, "v0_spread", "sigma_accel", "sigma_yaw", "exit_gain",
                      "exit_lane_change_prob")
         require(self.v0_spread < 1, "v0_spread", self.v0_spread, "< 1")
@@ -529,6 +542,7 @@ def _kernel_vector(params: Params) -> np.ndarray:
         "mult_v_outer": mult[1], "mult_phi_inner": mult[2], "mult_phi_outer": mult[3],
         "exit_gain": h.exit_gain, "exit_sigma": h.exit_sigma,
         "lane_width": params.road.lane_width, "start_spacing": params.scenario.start_spacing,
+        "gap_clear_margin": h.gap_clear_margin, "yield_decel_max": h.yield_decel_max,
     }
     out = np.array([float(values[name]) for name in KERNEL_NAMES])
     out.setflags(write=False)

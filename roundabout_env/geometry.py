@@ -66,7 +66,8 @@ CF_X = 6
 CF_Y = 7
 CF_IS_EXIT = 8  # 1 for the exit crossing, 0 for entry conflicts
 CF_CLEAR = 9  # centre distance past the point after which a vehicle has cleared it [m]
-N_CF_COLS = 10
+CF_LEAD_IN = 10  # distance on the major lane from the entry's reference line to the point [m]
+N_CF_COLS = 11
 CONFLICT_KIND_NAMES = ("crossing", "merge")
 
 # Scalars of the drivable area.
@@ -282,7 +283,10 @@ def _conflicts(seg: np.ndarray, radii: np.ndarray, merge_theta: np.ndarray,
 
     ``CF_CLEAR`` of a crossing is half a lane width over the sine of the crossing angle: how
     far past the point a centre is out of the other lane's band (``hdv.py`` adds half a
-    vehicle length and a margin); merges have 0.
+    vehicle length and a margin); merges have 0. ``CF_LEAD_IN`` is how far along its ring
+    lane a priority vehicle still has to go from the entry's reference line (the radial line
+    through the left entry arc's outer-lane crossing, where HCM's critical headway is
+    measured, "in front of the entry") to the point; 0 for the exit crossing.
     """
     rows = []
     for k in range(N_ARMS):
@@ -296,13 +300,16 @@ def _conflicts(seg: np.ndarray, radii: np.ndarray, merge_theta: np.ndarray,
             arc_heading = ang + arc[SEG_SGN] * 0.5 * math.pi
             crossing = abs(math.sin(arc_heading - (theta + 0.5 * math.pi)))
             clear = 0.5 * lane_width / max(crossing, 0.2)
+            if is_exit == 0:
+                theta_ref = theta
             rows.append([0, k, 1, theta * radii[1], seg_id(stage, k, 0), s_arc, p[0], p[1],
-                         is_exit, clear])
+                         is_exit, clear, 0.0])
         for j in range(N_LANES):
             arc = seg[seg_id(ENTRY_ARC, k, j)]
             p = _arc_point(arc, arc[SEG_LEN])
+            lead_in = _wrap_2pi(merge_theta[k, j] - theta_ref) * radii[j]
             rows.append([1, k, j, merge_theta[k, j] * radii[j], seg_id(ENTRY_ARC, k, j),
-                         arc[SEG_LEN], p[0], p[1], 0, 0.0])
+                         arc[SEG_LEN], p[0], p[1], 0, 0.0, lead_in])
     return np.array(rows, dtype=np.float64)
 
 

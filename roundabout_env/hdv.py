@@ -31,10 +31,13 @@ from roundabout_env.geometry import (
     CF_CLEAR,
     CF_IS_EXIT,
     CF_KIND,
+    CF_LEAD_IN,
     CF_MAJOR_S,
     CF_MAJOR_SEG,
     CF_MINOR_S,
+    ENTRY_ARC,
     ENTRY_LINE,
+    EXIT_ARC,
     RING,
     SEG_LEN,
     TWO_PI,
@@ -46,6 +49,7 @@ from roundabout_env.kernel_params import (
     P_EXIT_GAIN,
     P_EXIT_GAP_FACTOR,
     P_EXIT_SIGMA,
+    P_GAP_CLEAR_MARGIN,
     P_IDM_A,
     P_IDM_B,
     P_IDM_DELTA,
@@ -63,6 +67,7 @@ from roundabout_env.kernel_params import (
     P_MULT_V_OUT,
     P_PHIDOT_MAX,
     P_WID,
+    P_YIELD_DECEL,
 )
 from roundabout_env.routes import (
     PC_CUM,
@@ -94,7 +99,6 @@ from roundabout_env.state import (
 FAR = 1.0e6  # gap used when nothing is ahead [m]
 LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane change starts [m]
 LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
-GAP_SAFETY_LAG = 1.0  # time between two vehicles passing a conflict point a driver accepts [s]
 DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the ring lane [m]
 
 
@@ -247,15 +251,30 @@ def time_to_cover(dist: float, v: float, accel: float, v0: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def zone_length(conflicts: np.ndarray, kp: np.ndarray, c: int) -> float:
+    """Centre distance past conflict point ``c`` after which a vehicle has cleared it [m].
+
+    A crossing is cleared once the whole car is out of the other lane's band (``CF_CLEAR``
+    plus half a length and 0.5 m); a merge once the car is a length plus the jam gap ahead.
+    """
+    if conflicts[c, CF_KIND] == 0.0:
+        return conflicts[c, CF_CLEAR] + 0.5 * kp[P_LEN] + 0.5
+    return kp[P_LEN] + kp[P_IDM_S0]
+
+
+@njit(cache=True, inline="always")
 def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
                  d_major: np.ndarray, d_minor: np.ndarray, v: int) -> bool:
     """Gap acceptance of vehicle ``v`` for every conflict behind its next yield point.
 
-    Against each priority vehicle that will reach the conflict point the gap is accepted if
-    that vehicle (a) is not in the conflict zone and arrives no sooner than the driver's
-    critical gap ``tc`` and no sooner than ``GAP_SAFETY_LAG`` after the driver, accelerating
-    at the IDM maximum from its current speed, has cleared the point; or (b) will itself have
-    cleared the point ``GAP_SAFETY_LAG`` before the driver gets there.
+    Against each priority vehicle ``j`` that will reach a conflict point the gap is accepted
+    if (a) ``j`` is more than a length before the point, its headway at the entry's
+    reference line (the time it needs to get there, HCM's critical-headway reference,
+    ``CF_LEAD_IN`` short of the point) is at least the driver's critical headway ``tc``
+    (times ``exit_gap_factor`` at an exit, where the reference is the point itself), and it
+    reaches the point no sooner than ``gap_clear_margin`` after the driver, accelerating at
+    the IDM maximum from its current speed, has cleared it (:func:`zone_length`); or (b)
+    ``j`` will itself have cleared the point before the driver gets there.
     """
     exiting = ins[I_STAGE, v] == RING
     length = kp[P_LEN]
@@ -263,26 +282,23 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
     v0 = fs[F_V0, v]
     a = kp[P_IDM_A]
     tc = fs[F_CRIT_GAP, v] * (kp[P_EXIT_GAP_FACTOR] if exiting else 1.0)
+    margin = kp[P_GAP_CLEAR_MARGIN]
     for c in range(conflicts.shape[0]):
         d_own = d_minor[c, v]
         if math.isnan(d_own) or (conflicts[c, CF_IS_EXIT] == 1.0) != exiting:
             continue
-        if conflicts[c, CF_KIND] == 0.0:
-            zone_back = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5
-        else:
-            zone_back = length + kp[P_IDM_S0]
+        zone_back = zone_length(conflicts, kp, c)
+        lead_in = conflicts[c, CF_LEAD_IN]
         t_own_arrive = time_to_cover(d_own - 0.5 * length, speed, a, v0)
         t_own_clear = time_to_cover(d_own + zone_back, speed, a, v0)
         for j in range(fs.shape[1]):
             dj = d_major[c, j]
             if j == v or math.isnan(dj) or dj < -zone_back:
                 continue
-            if dj <= length:
-                return False
             vj = max(fs[F_V, j], 0.1)
-            t_arrive = dj / vj
-            after = t_arrive >= tc and t_arrive >= t_own_clear + GAP_SAFETY_LAG
-            before = (dj + zone_back) / vj + GAP_SAFETY_LAG <= t_own_arrive
+            after = dj > length and (dj - lead_in) / vj >= tc and \
+                dj / vj >= t_own_clear + margin
+            before = (dj + zone_back) / vj <= t_own_arrive
             if not (after or before):
                 return False
     return True
@@ -330,7 +346,11 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
         if d >= 0.0 and d <= look and d - length < gap:
             gap = d - length
             v_lead = fs[F_V, j]
-    # (b) The other stream at each conflict point ahead, projected onto this path.
+    # (b) The other stream at each conflict point ahead, projected onto this path. A
+    # circulating driver reacts to a yielding-stream vehicle only once it is on its arc, past
+    # its yield point (late), and brakes for it at most at yield_decel_max (bounded).
+    gap_yield = FAR
+    v_yield = 0.0
     for c in range(conflicts.shape[0]):
         minor = not math.isnan(d_minor[c, v])
         mine = d_minor[c, v] if minor else d_major[c, v]
@@ -345,12 +365,15 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
             dj = d_major[c, j] if minor else d_minor[c, j]
             if math.isnan(dj) or dj < -clear or dj > mine or (dj == mine and j > v):
                 continue
-            if not minor and ins[I_COMMITTED, j] == 0:
-                continue  # a minor vehicle that has not committed yields by itself
             g = mine - dj - length
-            if g < gap:
-                gap = g
-                v_lead = fs[F_V, j]
+            if minor:
+                if g < gap:
+                    gap = g
+                    v_lead = fs[F_V, j]
+            elif (ins[I_STAGE, j] == ENTRY_ARC or ins[I_STAGE, j] == EXIT_ARC) and \
+                    g < gap_yield:
+                gap_yield = g
+                v_yield = fs[F_V, j]
     # (c) Stop line while the gap is refused.
     commit = 0
     d_yield = _yield_distance(fs, ins, seg, v)
@@ -363,6 +386,9 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
             gap = d_yield - 0.5 * length
             v_lead = 0.0
     accel = idm_accel(fs[F_V, v], fs[F_V0, v], gap, v_lead, kp)
+    if gap_yield < FAR:
+        accel = min(accel, max(-kp[P_YIELD_DECEL],
+                               idm_accel(fs[F_V, v], fs[F_V0, v], gap_yield, v_yield, kp)))
     # Lane plan: move to the planned exit lane while the exit is near enough.
     request = 0
     lane = ins[I_LANE, v]

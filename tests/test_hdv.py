@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from conftest import place
 
-from roundabout_env.dynamics import Controls, driver_decisions, step
+from roundabout_env.dynamics import Controls, driver_decisions, route_paths, step
 from roundabout_env.episode import run_episode
-from roundabout_env.geometry import ENTRY_LINE, RING, SEG_LEN, seg_id
-from roundabout_env.hdv import idm_accel, lane_keeper, noise_scales
+from roundabout_env.geometry import CF_LEAD_IN, CF_MAJOR_S, ENTRY_LINE, RING, SEG_LEN, seg_id
+from roundabout_env.hdv import gap_accepted, idm_accel, lane_keeper, noise_scales
 from roundabout_env.kernel_params import P_MULT_PHI_IN, P_MULT_PHI_OUT
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
@@ -56,9 +56,9 @@ def _entry_scene(params, ring_speed: float | None):
 
 
 def test_yields_to_a_fast_circulating_cav(params):
+    # The CAV is already past the entry's reference line and clears the merge before the
+    # HDV gets there: the HDV accepts the gap behind it and must end up behind it.
     st = _entry_scene(params, ring_speed=8.0)
-    accel, _ = driver_decisions(st, params)
-    assert accel[0] < -1.0
     rng = np.random.default_rng(0)
     c = Controls.idle(st.n)
     for _ in range(60):
@@ -106,3 +106,28 @@ def test_hdv_only_is_safe_and_flows():
         total += final.size
     assert collided <= 1
     assert exited / total >= 0.99
+
+
+def _gap_scene(params, crit_gap: float) -> WorldState:
+    """HDV at 6 m/s 4 m before arm 0's right-lane yield line; an HDV on the outer ring lane
+    whose headway at the entry's reference line is 4 s."""
+    geo = params.geometry
+    el = seg_id(ENTRY_LINE, 0, 1)
+    st = WorldState.empty(2)
+    place(st, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=1, lane=1,
+          s=geo.seg[el, SEG_LEN] - 4.0, speed=6.0, is_cav=False, crit_gap=crit_gap)
+    row = 3  # arm 0's right-lane merge (geometry.arc_conflict_rows)
+    d_ring = geo.conflicts[row, CF_LEAD_IN] + 4.0 * 6.5
+    place(st, 1, params, stage=RING, arm_in=3, arm_out=2, lane=1,
+          s=geo.conflicts[row, CF_MAJOR_S] - d_ring, speed=6.5, is_cav=False)
+    return st
+
+
+@pytest.mark.parametrize(("crit_gap", "accepts"), [(3.0, True), (5.0, False)])
+def test_critical_headway_decides_the_entry(params, crit_gap, accepts):
+    st = _gap_scene(params, crit_gap)
+    geo = params.geometry
+    _, _, d_major, d_minor = route_paths(st.f, st.i, geo.seg, geo.merge_theta,
+                                         geo.diverge_theta, geo.conflicts, geo.ring_radius)
+    assert gap_accepted(st.f, st.i, geo.conflicts, params.kernel, d_major, d_minor, 0) == accepts
+
