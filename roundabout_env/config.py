@@ -111,6 +111,13 @@ class HdvConfig:
     """A priority vehicle must reach a conflict point no sooner than this after the entering
     driver, at full IDM acceleration, has cleared it (``hdv.gap_accepted``); replaces the
     fixed 1 s lag; chosen from capacity runs, not measured [s]."""
+    entry_accel: float = 2.5
+    """Maximum acceleration of a driver entering through an accepted gap, from committing
+    until it is on the ring; used alike in its gap acceptance (time to clear) and its
+    motion (IDM ``a``), so it does what it planned. Drivers accelerate briskly into a gap:
+    our assumption within the 2-3 m/s^2 that passenger cars reach from a standstill in
+    normal driving (e.g. Bokare and Maurya 2017, Transp. Res. Procedia 25), not fitted
+    [m/s^2]."""
     yield_decel_max: float = 3.5
     """Strongest braking of a circulating driver for a committed entering vehicle once it is
     past its yield point (late, bounded yielding); an assumption below ``brake_max``
@@ -176,7 +183,7 @@ class HdvConfig:
     def __post_init__(self) -> None:
         positive(self, "v0_mean", "time_headway", "min_gap", "accel", "decel", "delta",
                  "brake_max", "crit_gap_min", "crit_gap_max", "exit_gap_factor", "look_ahead",
-                 "exit_sigma", "forced_crit_gap", "yield_decel_max")
+                 "exit_sigma", "forced_crit_gap", "yield_decel_max", "entry_accel")
         require(isinstance(self.gap_clear_margin, (int, float))
                 and math.isfinite(self.gap_clear_margin), "gap_clear_margin",
                 self.gap_clear_margin, "a finite number")
@@ -592,7 +599,7 @@ def _kernel_vector(params: Params) -> np.ndarray:
         "exit_gain": h.exit_gain, "exit_sigma": h.exit_sigma,
         "lane_width": params.road.lane_width, "start_spacing": params.scenario.start_spacing,
         "forced_crit_gap": h.forced_crit_gap, "gap_clear_margin": h.gap_clear_margin,
-        "yield_decel_max": h.yield_decel_max,
+        "yield_decel_max": h.yield_decel_max, "entry_accel": h.entry_accel,
     }
     out = np.array([float(values[name]) for name in KERNEL_NAMES])
     out.setflags(write=False)

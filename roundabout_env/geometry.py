@@ -67,7 +67,8 @@ CF_Y = 7
 CF_IS_EXIT = 8  # 1 for the exit crossing, 0 for entry conflicts
 CF_CLEAR = 9  # centre distance past the point after which a vehicle has cleared it [m]
 CF_LEAD_IN = 10  # distance on the major lane from the entry's reference line to the point [m]
-N_CF_COLS = 11
+CF_START = 11  # distance before the point, along the arc, where the two lanes first touch [m]
+N_CF_COLS = 12
 CONFLICT_KIND_NAMES = ("crossing", "merge")
 
 # Scalars of the drivable area.
@@ -277,6 +278,25 @@ def _arc_circle_crossing(row: np.ndarray, radius: float) -> float:
     return best
 
 
+def _conflict_start(arc: np.ndarray, s_point: float, radius: float, lane_width: float,
+                    from_ring: bool) -> float:
+    """Arc distance before ``s_point`` at which the arc's and the ring lane's bands touch [m].
+
+    The bands touch where the arc's centreline comes within a lane width of the ring lane
+    of ``radius``. Sampled every 5 cm. ``from_ring``: the arc leaves the ring (an exit),
+    so the conflict starts at the arc's beginning.
+    """
+    if from_ring:
+        return s_point
+    s = s_point
+    while s > 0.0:
+        p = _arc_point(arc, s - 0.05)
+        if abs(math.hypot(p[0], p[1]) - radius) >= lane_width:
+            break
+        s -= 0.05
+    return s_point - s
+
+
 def _conflicts(seg: np.ndarray, radii: np.ndarray, merge_theta: np.ndarray,
                lane_width: float) -> np.ndarray:
     """One row per crossing or merge between an arc and a ring lane.
@@ -286,7 +306,10 @@ def _conflicts(seg: np.ndarray, radii: np.ndarray, merge_theta: np.ndarray,
     vehicle length and a margin); merges have 0. ``CF_LEAD_IN`` is how far along its ring
     lane a priority vehicle still has to go from the entry's reference line (the radial line
     through the left entry arc's outer-lane crossing, where HCM's critical headway is
-    measured, "in front of the entry") to the point; 0 for the exit crossing.
+    measured, "in front of the entry") to the point; 0 for the exit crossing. ``CF_START``
+    is how far before the point, along the arc, the physical conflict starts: the arc's
+    centreline comes within a lane width of the ring lane's, so the two lanes' bands touch
+    (about 8-9 m before a merge point with the default road).
     """
     rows = []
     for k in range(N_ARMS):
@@ -303,13 +326,15 @@ def _conflicts(seg: np.ndarray, radii: np.ndarray, merge_theta: np.ndarray,
             if is_exit == 0:
                 theta_ref = theta
             rows.append([0, k, 1, theta * radii[1], seg_id(stage, k, 0), s_arc, p[0], p[1],
-                         is_exit, clear, 0.0])
+                         is_exit, clear, 0.0,
+                         _conflict_start(arc, s_arc, radii[1], lane_width, is_exit == 1)])
         for j in range(N_LANES):
             arc = seg[seg_id(ENTRY_ARC, k, j)]
             p = _arc_point(arc, arc[SEG_LEN])
             lead_in = _wrap_2pi(merge_theta[k, j] - theta_ref) * radii[j]
             rows.append([1, k, j, merge_theta[k, j] * radii[j], seg_id(ENTRY_ARC, k, j),
-                         arc[SEG_LEN], p[0], p[1], 0, 0.0, lead_in])
+                         arc[SEG_LEN], p[0], p[1], 0, 0.0, lead_in,
+                         _conflict_start(arc, arc[SEG_LEN], radii[j], lane_width, False)])
     return np.array(rows, dtype=np.float64)
 
 

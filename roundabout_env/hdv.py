@@ -41,6 +41,7 @@ from roundabout_env.geometry import (
     CF_MAJOR_S,
     CF_MAJOR_SEG,
     CF_MINOR_S,
+    CF_START,
     ENTRY_ARC,
     ENTRY_LINE,
     EXIT_ARC,
@@ -52,6 +53,8 @@ from roundabout_env.geometry import (
     seg_of,
 )
 from roundabout_env.kernel_params import (
+    P_BRAKE_MAX,
+    P_ENTRY_ACCEL,
     P_EXIT_GAIN,
     P_EXIT_GAP_FACTOR,
     P_EXIT_SIGMA,
@@ -112,10 +115,12 @@ FAR = 1.0e6  # gap used when nothing is ahead [m]
 LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane change starts [m]
 LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
 DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the ring lane [m]
+STOP_MARGIN = 0.5  # room a yielding driver keeps to the vehicle it stops for [m]
+QUEUED_SPEED = 1.0  # a car slower than this is taken as queued, not moving on [m/s]
 
 
 @njit(cache=True, inline="always")
-def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
+def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float, a: float,
               kp: np.ndarray) -> float:
     """IDM acceleration, not yet clipped to the braking limit [m/s^2].
 
@@ -125,9 +130,10 @@ def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
         headway: safe time headway ``T`` [s].
         gap: bumper-to-bumper gap to the leader (``FAR`` for none) [m].
         v_lead: leader speed [m/s].
+        a: maximum acceleration ``a`` (``idm_accel``, or ``entry_accel`` for a driver
+            entering through an accepted gap, :func:`max_accel`) [m/s^2].
         kp: kernel parameters.
     """
-    a = kp[P_IDM_A]
     free = 1.0 - (v / v0) ** kp[P_IDM_DELTA]
     if gap >= FAR:
         return a * free
@@ -135,6 +141,19 @@ def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
                                 (2.0 * math.sqrt(a * kp[P_IDM_B])))
     g = max(gap, 0.1)
     return a * (free - (s_star / g) ** 2)
+
+
+@njit(cache=True, inline="always")
+def max_accel(ins: np.ndarray, kp: np.ndarray, v: int) -> float:
+    """The driver's maximum acceleration [m/s^2].
+
+    ``entry_accel`` from committing to an entry gap until it is on the ring, else the IDM
+    ``idm_accel``.
+    """
+    stage = ins[I_STAGE, v]
+    if stage == ENTRY_ARC or (stage == ENTRY_LINE and ins[I_COMMITTED, v] == 1):
+        return kp[P_ENTRY_ACCEL]
+    return kp[P_IDM_A]
 
 
 @njit(cache=True, inline="always")
@@ -302,7 +321,7 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
     length = kp[P_LEN]
     speed = fs[F_V, v]
     v0 = fs[F_V0, v]
-    a = kp[P_IDM_A]
+    a = kp[P_IDM_A] if exiting else kp[P_ENTRY_ACCEL]
     tc = fs[F_CRIT_GAP, v] * (kp[P_EXIT_GAP_FACTOR] if exiting else 1.0)
     margin = kp[P_GAP_CLEAR_MARGIN]
     if forced:
@@ -328,6 +347,66 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
     return True
 
 
+@njit(cache=True, inline="always")
+def room_to_clear(ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
+                  d_minor: np.ndarray, v: int, gap_route: float, v_route: float) -> bool:
+    """Whether an entering driver would have room to clear its merge ("keep clear").
+
+    A driver does not enter while the car ahead on its route is queued (slower than
+    ``QUEUED_SPEED``) so near that it could not get its rear a jam gap past the merge point;
+    it would stop in the circulating lane and block it. Exits always have room.
+
+    Args:
+        ins: integer state.
+        conflicts: conflict table.
+        kp: kernel parameters.
+        d_minor: ``[C, V]`` distances to the conflict points as the yielding stream [m].
+        v: the driver.
+        gap_route: bumper-to-bumper gap to the car ahead on its route (``FAR``: none) [m].
+        v_route: that car's speed [m/s].
+    """
+    if ins[I_STAGE, v] == RING or gap_route >= FAR or v_route >= QUEUED_SPEED:
+        return True
+    for c in range(conflicts.shape[0]):
+        if conflicts[c, CF_KIND] == 1.0 and not math.isnan(d_minor[c, v]):
+            return gap_route >= d_minor[c, v] + 0.5 * kp[P_LEN] + kp[P_IDM_S0]
+    return True
+
+
+@njit(cache=True, inline="always")
+def keeps_priority(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
+                   c: int, major: int, minor: int, d_major: float, d_minor: float) -> bool:
+    """Whether a circulating driver keeps priority over a committed yielding-stream vehicle.
+
+    It does when it would reach conflict point ``c`` before the committed vehicle, at its
+    maximum acceleration (:func:`max_accel`), has cleared the point plus
+    ``gap_clear_margin`` (the clearing test of :func:`gap_accepted`), and it cannot stop
+    behind that vehicle's projection: covering the rest of its reaction time at constant
+    speed and then braking at ``yield_decel_max`` needs more than the gap less
+    ``STOP_MARGIN``. Both drivers evaluate this same rule (:func:`driver_model`), so they
+    never both go or both wait.
+
+    Args:
+        fs: float state.
+        ins: integer state.
+        conflicts: conflict table.
+        kp: kernel parameters.
+        c: conflict point.
+        major: the circulating vehicle.
+        minor: the committed vehicle.
+        d_major: the circulating vehicle's distance to the point [m].
+        d_minor: the committed vehicle's distance to the point [m].
+    """
+    speed = fs[F_V, major]
+    t_clear = time_to_cover(d_minor + zone_length(conflicts, kp, c), fs[F_V, minor],
+                            max_accel(ins, kp, minor), fs[F_V0, minor])
+    if d_major >= (t_clear + kp[P_GAP_CLEAR_MARGIN]) * speed:
+        return False
+    reaction_left = max(fs[F_REACTION, major] - fs[F_COMMIT_AGE, minor], 0.0)
+    need = speed * reaction_left + speed * speed / (2.0 * kp[P_YIELD_DECEL])
+    return d_major - d_minor - kp[P_LEN] - STOP_MARGIN < need
+
+
 @njit(cache=True)
 def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta: np.ndarray,
                  conflicts: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
@@ -345,7 +424,8 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     v_lead = 0.0
     n_v = fs.shape[1]
     # (a) Vehicles ahead along the route; on the ring also those of the other lane whose
-    # footprint reaches into this one (mid lane change, drifting).
+    # footprint reaches into this one (mid lane change, drifting), and those just off it on
+    # an exit arc that still overlaps it.
     ring_lane = -1
     for p in range(npieces[v]):
         if pieces[v, p, PC_SEG] < 2:
@@ -353,6 +433,14 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     r_v = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
     reach = kp[P_WID] + 0.3
     own = pieces[v]  # one view, not one per vehicle ahead
+    # Just off the ring on an exit arc, a car still overlaps the lane it left: ring cars
+    # ahead on it within DIVERGE_OVERLAP of the diverge point are leaders too.
+    left_lane = -1
+    left_s = 0.0
+    if ins[I_STAGE, v] == EXIT_ARC and fs[F_S, v] < DIVERGE_OVERLAP:
+        left_lane = ins[I_LANE, v]
+        left_s = diverge_theta[ins[I_ARM_OUT, v], left_lane] * ring_radius[left_lane] + \
+            fs[F_S, v]
     for j in range(n_v):
         if j == v or ins[I_STATUS, j] != ACTIVE:
             continue
@@ -366,15 +454,34 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
                     (ins[I_STAGE, v] == RING and abs(r_j - r_v) < reach):
                 s_j = s_j / ring_radius[sj] * ring_radius[ring_lane]
                 sj = ring_lane
+        elif stage_j == EXIT_ARC and s_j < DIVERGE_OVERLAP and ring_lane >= 0:
+            # Just off the ring: its footprint still overlaps the lane it leaves.
+            lane_j = ins[I_LANE, j]
+            s_j = mod_positive(diverge_theta[ins[I_ARM_OUT, j], lane_j] * ring_radius[lane_j]
+                               + s_j, TWO_PI * ring_radius[lane_j])
+            sj = lane_j
         d = path_distance(own, npieces[v], sj, s_j, ring_radius, DIVERGE_OVERLAP)
+        if stage_j == RING and sj == left_lane:
+            d = mod_positive(s_j - left_s, TWO_PI * ring_radius[sj])
+            if d > DIVERGE_OVERLAP + length:
+                continue
         if d >= 0.0 and d <= look and d - length < gap:
             gap = d - length
             v_lead = fs[F_V, j]
-    # (b) The other stream at each conflict point ahead, projected onto this path. A
-    # circulating driver reacts to a yielding-stream vehicle only once it is on its arc, past
-    # its yield point (late), and brakes for it at most at yield_decel_max (bounded).
+    gap_route = gap
+    v_route = v_lead
+    # (b) The other stream at each conflict point ahead, projected onto this path. One
+    # priority rule, evaluated alike by both drivers (:func:`keeps_priority`): a circulating
+    # driver keeps priority over a committed yielding-stream vehicle if it cannot stop behind
+    # it at yield_decel_max after what is left of its reaction time; the committed driver
+    # then stops short of the conflict if it still can (else the circulating one brakes at
+    # its limit). Otherwise whoever is nearer the point goes first, and a circulating driver
+    # yields to a nearer committed vehicle, once it has reacted, at most at yield_decel_max.
     gap_yield = FAR
     v_yield = 0.0
+    gap_emergency = FAR
+    v_emergency = 0.0
+    speed_v = fs[F_V, v]
     for c in range(conflicts.shape[0]):
         minor = not math.isnan(d_minor[c, v])
         mine = d_minor[c, v] if minor else d_major[c, v]
@@ -383,39 +490,59 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
             continue  # an uncommitted minor vehicle is handled by gap acceptance below
         clear = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5 if conflicts[c, CF_KIND] == 0.0 \
             else 0.0
+        stop_gap = mine - conflicts[c, CF_START] - 0.5 * length  # front to conflict start
         for j in range(n_v):
             if j == v:
                 continue
             dj = d_major[c, j] if minor else d_minor[c, j]
-            if math.isnan(dj) or dj < -clear or dj > mine or (dj == mine and j > v):
+            if math.isnan(dj) or dj < -clear or dj > look:
                 continue
-            if not minor and fs[F_COMMIT_AGE, j] < fs[F_REACTION, v]:
-                continue  # this driver has not yet reacted to it
-            g = mine - dj - length
+            nearer = dj < mine or (dj == mine and j < v)
             if minor:
-                if g < gap:
-                    gap = g
-                    v_lead = fs[F_V, j]
-            elif (ins[I_STAGE, j] == ENTRY_ARC or ins[I_STAGE, j] == EXIT_ARC) and \
-                    g < gap_yield:
-                gap_yield = g
-                v_yield = fs[F_V, j]
+                if nearer:
+                    g = mine - dj - length
+                    if g < gap:
+                        gap = g
+                        v_lead = fs[F_V, j]
+                elif keeps_priority(fs, ins, conflicts, kp, c, j, v, dj, mine) and \
+                        stop_gap >= speed_v * speed_v / (2.0 * kp[P_BRAKE_MAX]) and \
+                        stop_gap < gap:
+                    gap = stop_gap
+                    v_lead = 0.0
+                continue
+            if not nearer or ins[I_COMMITTED, j] == 0 or \
+                    fs[F_COMMIT_AGE, j] < fs[F_REACTION, v]:
+                continue  # behind, not committed, or not yet reacted to
+            g = mine - dj - length
+            if not keeps_priority(fs, ins, conflicts, kp, c, v, j, mine, dj):
+                if g < gap_yield:
+                    gap_yield = g
+                    v_yield = fs[F_V, j]
+            elif dj - conflicts[c, CF_START] - 0.5 * length < \
+                    fs[F_V, j] ** 2 / (2.0 * kp[P_BRAKE_MAX]) and g < gap_emergency:
+                gap_emergency = g  # it can no longer stop short of the conflict
+                v_emergency = fs[F_V, j]
     # (c) Stop line while the gap is refused.
     commit = 0
     d_yield = _yield_distance(fs, ins, seg, v)
     if not math.isnan(d_yield) and d_yield <= look:
         speed = fs[F_V, v]
-        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v):
+        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v) and \
+                room_to_clear(ins, conflicts, kp, d_minor, v, gap_route, v_route):
             if d_yield - 0.5 * length <= speed * speed / (2.0 * kp[P_IDM_B]) + 1.0:
                 commit = 1
         elif d_yield - 0.5 * length < gap:
             gap = d_yield - 0.5 * length
             v_lead = 0.0
-    accel = idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap, v_lead, kp)
+    a_max = max_accel(ins, kp, v)
+    accel = idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap, v_lead, a_max, kp)
     if gap_yield < FAR:
         accel = min(accel, max(-kp[P_YIELD_DECEL],
                                idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap_yield,
-                                         v_yield, kp)))
+                                         v_yield, a_max, kp)))
+    if gap_emergency < FAR:
+        accel = min(accel, idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap_emergency,
+                                     v_emergency, a_max, kp))
     # Lane plan: move to the planned exit lane while the exit is near enough.
     request = 0
     lane = ins[I_LANE, v]

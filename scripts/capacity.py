@@ -12,7 +12,10 @@ the four arms queued, no other demand). A progress bar goes to stderr. At the en
 per flow the mean entry flow per lane and in total with its standard deviation over seeds,
 the HCM 2010 capacity at the measured circulating flow and their ratio, and draws
 ``capacity.png`` (:func:`roundabout_bench.figures.capacity_figure`). Rows already in the CSV
-are kept and not rerun.
+are kept and not rerun. ``--override KEY=VALUE [KEY=VALUE ...]`` (repeatable; values read
+as JSON when they parse) passes config overrides to every run, e.g. ``--override
+forced_entry_share=0 careless_lc_share=0 skip_exit_lc_share=0`` for drivers without failure
+modes; use a separate ``--out`` for them, rows are keyed by point, flow and seed only.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from roundabout_bench.capacity import CAPACITY_FLOWS, hcm2010_two_lane, measure_capacity
+from roundabout_bench.cli import parse_override
 from roundabout_bench.figures import capacity_figure
 
 FIELDS = ("point", "conflict_flow", "seed", "entry_left", "entry_right", "entry_total",
@@ -71,8 +75,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--duration", type=float, default=900.0, help="counting period [s]")
     parser.add_argument("--no-all-arms", action="store_true",
                         help="skip the all-arms-saturated point")
+    parser.add_argument("--override", type=parse_override, nargs="+", action="extend",
+                        default=[], metavar="KEY=VALUE",
+                        help="config override for every run (JSON value), repeatable")
     parser.add_argument("--out", type=Path, default=Path("results/capacity"))
     args = parser.parse_args(argv)
+    overrides = dict(args.override)
     flows = [float(q) for q in args.flows.split(",") if q]
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "capacity.csv"
@@ -90,7 +98,7 @@ def main(argv: list[str] | None = None) -> None:
         for point, flow, seed in tqdm(jobs, desc="capacity", unit="run"):
             arms = (0, 1, 2, 3) if point == ALL_ARMS else (0,)
             res = measure_capacity(flow, seed, saturated_arms=arms, warmup=args.warmup,
-                                   duration=args.duration)
+                                   duration=args.duration, **overrides)
             row = {"point": point, "conflict_flow": flow, "seed": seed, **res}
             writer.writerow(row)
             fh.flush()

@@ -109,12 +109,13 @@ def test_a_driver_who_forces_entries_takes_a_gap_a_normal_driver_refuses(params)
 
 
 def _merge_scene(params, reaction: float, commit_age: float, with_cav: bool = True):
-    """A circulating HDV 15 m before arm 1's outer merge point; a committed CAV on arm 1's
-    right entry arc, nearer the point."""
+    """A circulating HDV 25 m before arm 1's outer merge point; a committed CAV on arm 1's
+    right entry arc, nearer the point (14 m), far enough ahead that the HDV can stop behind
+    it at ``yield_decel_max`` once it has reacted (``hdv.keeps_priority``)."""
     geo = params.geometry
     st = WorldState.empty(2)
     place(st, 0, params, stage=RING, arm_in=0, arm_out=3, lane=1,
-          s=24.0 * geo.merge_theta[1, 1] - 15.0, speed=6.0, is_cav=False, reaction=reaction)
+          s=24.0 * geo.merge_theta[1, 1] - 25.0, speed=6.0, is_cav=False, reaction=reaction)
     place(st, 1, params, stage=ENTRY_ARC, arm_in=1, arm_out=2, lane=1, s=1.0, speed=4.0,
           is_cav=True, agent=0)
     st.i[I_COMMITTED, 1] = 1

@@ -24,11 +24,11 @@ from roundabout_env.state import (
 
 def test_idm_hand_values(params):
     kp = params.kernel
-    assert idm_accel(0.0, 6.5, 1.5, 1e6, 0.0, kp) == pytest.approx(1.5)
-    assert idm_accel(6.5, 6.5, 1.5, 1e6, 0.0, kp) == pytest.approx(0.0)
+    assert idm_accel(0.0, 6.5, 1.5, 1e6, 0.0, 1.5, kp) == pytest.approx(1.5)
+    assert idm_accel(6.5, 6.5, 1.5, 1e6, 0.0, 1.5, kp) == pytest.approx(0.0)
     # At the equilibrium gap s* = s0 + v T the interaction term is exactly -a.
     v = 5.0
-    assert idm_accel(v, 6.5, 1.5, 2.0 + v * 1.5, v, kp) == pytest.approx(-1.5 * (v / 6.5) ** 4)
+    assert idm_accel(v, 6.5, 1.5, 2.0 + v * 1.5, v, 1.5, kp) == pytest.approx(-1.5 * (v / 6.5) ** 4)
 
 
 def test_lane_keeper_steers_back(params):
