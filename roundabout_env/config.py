@@ -108,9 +108,10 @@ class HdvConfig:
     crit_gap_max: float = 4.5
     """See ``crit_gap_min`` [s]."""
     gap_clear_margin: float = 0.5
-    """A priority vehicle must reach a conflict point no sooner than this after the entering
-    driver, at full IDM acceleration, has cleared it (``hdv.gap_accepted``); replaces the
-    fixed 1 s lag; chosen from capacity runs, not measured [s]."""
+    """A priority vehicle must reach a conflict point no sooner than this after the yielding
+    driver, at its maximum acceleration (``entry_accel`` entering), has cleared it
+    (``hdv.gap_accepted``, and the priority rule ``hdv.keeps_priority``); chosen from
+    capacity runs, not measured [s]."""
     entry_accel: float = 2.5
     """Maximum acceleration of a driver entering through an accepted gap, from committing
     until it is on the ring; used alike in its gap acceptance (time to clear) and its
@@ -119,9 +120,9 @@ class HdvConfig:
     normal driving (e.g. Bokare and Maurya 2017, Transp. Res. Procedia 25), not fitted
     [m/s^2]."""
     yield_decel_max: float = 3.5
-    """Strongest braking of a circulating driver for a committed entering vehicle once it is
-    past its yield point (late, bounded yielding); an assumption below ``brake_max``
-    [m/s^2]."""
+    """Strongest braking of a circulating driver yielding to a committed vehicle nearer the
+    conflict point; one that could not stop at it keeps priority (``hdv.keeps_priority``);
+    an assumption below ``brake_max`` [m/s^2]."""
     exit_gap_factor: float = 0.6
     """Critical gap for crossing the outer lane when leaving from the inner lane, as a share
     of the driver's entry critical gap [-]."""

@@ -4,18 +4,24 @@ This is the only implementation of the HDV model; the simulator, the IDM baselin
 planners' predictions all call it.
 
 * Longitudinal: IDM (Treiber et al. 2000) on the nearest of (a) the vehicle ahead along the
-  route, (b) vehicles of the other stream at a conflict point ahead, projected onto this
-  vehicle's path at the same distance to the point ("virtual vehicles": whoever is nearer
-  the point goes first), and (c) a stop line at the yield point while the gap is refused.
+  route (including cars just off or onto an exit arc that still overlap the ring lane),
+  (b) vehicles of the other stream at a conflict point ahead, projected onto this
+  vehicle's path at the same distance to the point ("virtual vehicles"), and (c) a stop
+  line at the yield point while the gap is refused.
 * Gap acceptance: before its yield point (the end of the entry lane, or the diverge point of
   an exit that crosses the outer lane) a driver checks each vehicle of the priority stream
-  that will reach the conflict point: the gap is accepted if that vehicle arrives no sooner
-  than the driver's critical gap and no sooner than a safety lag after the driver, at full
-  IDM acceleration, would have cleared the point, or if it will have cleared the point a
-  safety lag before the driver gets there (:func:`gap_accepted`). The driver commits
-  once it accepts and could no longer stop comfortably, or on passing the yield point;
-  committed vehicles are projected onto the priority stream, so circulating drivers react
-  to them (CAVs included).
+  that will reach the conflict point: the gap is accepted if that vehicle's headway is at
+  least the driver's critical gap and it arrives no sooner than a margin after the driver,
+  at its maximum acceleration (``entry_accel`` entering, :func:`max_accel`), would have
+  cleared the point, or if it will have cleared the point before the driver gets there
+  (:func:`gap_accepted`); an entering driver also keeps clear of a queued ring
+  (:func:`room_to_clear`). The driver commits once it accepts and could no longer stop
+  comfortably, or on passing the yield point.
+* Priority with committed vehicles: one rule both drivers evaluate (:func:`keeps_priority`):
+  a circulating driver who would arrive before the committed car has cleared and cannot
+  stop behind it at ``yield_decel_max`` keeps priority and the committed driver stops
+  short of the conflict (``CF_START``) if it can; otherwise whoever is nearer the point
+  goes first (CAVs included as either party).
 * Driver types and failure modes: each HDV's desired speed, time headway (``F_HEADWAY``),
   critical gap and reaction time (``F_REACTION``) are its own (drawn by type,
   ``scenarios._draw_driver``). A circulating driver reacts to a committed vehicle across
@@ -305,8 +311,9 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
     reference line (the time it needs to get there, HCM's critical-headway reference,
     ``CF_LEAD_IN`` short of the point) is at least the driver's critical headway ``tc``
     (times ``exit_gap_factor`` at an exit, where the reference is the point itself), and it
-    reaches the point no sooner than ``gap_clear_margin`` after the driver, accelerating at
-    the IDM maximum from its current speed, has cleared it (:func:`zone_length`); or (b)
+    reaches the point no sooner than ``gap_clear_margin`` after the driver, accelerating
+    from its current speed at ``entry_accel`` (entering) or the IDM ``a`` (exiting), has
+    cleared it (:func:`zone_length`); or (b)
     ``j`` will itself have cleared the point before the driver gets there.
 
     Failure modes (``I_TRAITS``): a driver who forces entries accepts, on entering, any

@@ -42,6 +42,21 @@ def test_capacity_measurement_short_run():
     assert res == measure_capacity(600.0, 0, warmup=30.0, duration=120.0)  # reproducible
 
 
+def test_the_critical_gap_binds_on_the_entry_flow():
+    """Short gaps let more vehicles in than long ones, seed by seed (common random numbers):
+    the gap acceptance's critical headway, not only its clearing condition, sets the entry
+    flow at about 600 veh/h circulating."""
+    def flows(crit_gap_min: float, crit_gap_max: float) -> np.ndarray:
+        return np.array([measure_capacity(600.0, seed, warmup=60.0, duration=600.0,
+                                          crit_gap_min=crit_gap_min,
+                                          crit_gap_max=crit_gap_max)["entry_total"]
+                         for seed in range(4)])
+
+    short, long = flows(2.0, 3.0), flows(5.0, 6.0)
+    assert np.all(short > long)
+    assert short.mean() > 1.05 * long.mean()
+
+
 @pytest.mark.parametrize(("kwargs", "field"), [
     ({"saturated_arms": (4,)}, "saturated_arms"), ({"saturated_arms": [0]}, "saturated_arms"),
     ({"saturated_arms": (0, 0)}, "saturated_arms"),
