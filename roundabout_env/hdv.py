@@ -122,7 +122,6 @@ LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane cha
 LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
 DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the ring lane [m]
 STOP_MARGIN = 0.5  # room a yielding driver keeps to the vehicle it stops for [m]
-QUEUED_SPEED = 1.0  # a car slower than this is taken as queued, not moving on [m/s]
 
 
 @njit(cache=True, inline="always")
@@ -355,15 +354,17 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
 
 
 @njit(cache=True, inline="always")
-def room_to_clear(ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
+def room_to_clear(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
                   d_minor: np.ndarray, v: int, gap_route: float, v_route: float) -> bool:
     """Whether an entering driver would have room to clear its merge ("keep clear").
 
-    A driver does not enter while the car ahead on its route is queued (slower than
-    ``QUEUED_SPEED``) so near that it could not get its rear a jam gap past the merge point;
-    it would stop in the circulating lane and block it. Exits always have room.
+    A driver does not enter while the car ahead on its route, moving on at its present
+    speed for as long as the driver needs to clear the merge (at ``entry_accel``), would
+    still be too near for the driver's rear to get a jam gap past the merge point: it would
+    stop in the circulating lane and block it. Exits always have room.
 
     Args:
+        fs: float state.
         ins: integer state.
         conflicts: conflict table.
         kp: kernel parameters.
@@ -372,11 +373,14 @@ def room_to_clear(ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
         gap_route: bumper-to-bumper gap to the car ahead on its route (``FAR``: none) [m].
         v_route: that car's speed [m/s].
     """
-    if ins[I_STAGE, v] == RING or gap_route >= FAR or v_route >= QUEUED_SPEED:
+    if ins[I_STAGE, v] == RING or gap_route >= FAR:
         return True
     for c in range(conflicts.shape[0]):
         if conflicts[c, CF_KIND] == 1.0 and not math.isnan(d_minor[c, v]):
-            return gap_route >= d_minor[c, v] + 0.5 * kp[P_LEN] + kp[P_IDM_S0]
+            t_clear = time_to_cover(d_minor[c, v] + zone_length(conflicts, kp, c), fs[F_V, v],
+                                    kp[P_ENTRY_ACCEL], fs[F_V0, v])
+            return gap_route + v_route * t_clear >= d_minor[c, v] + 0.5 * kp[P_LEN] + \
+                kp[P_IDM_S0]
     return True
 
 
@@ -535,7 +539,7 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     if not math.isnan(d_yield) and d_yield <= look:
         speed = fs[F_V, v]
         if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v) and \
-                room_to_clear(ins, conflicts, kp, d_minor, v, gap_route, v_route):
+                room_to_clear(fs, ins, conflicts, kp, d_minor, v, gap_route, v_route):
             if d_yield - 0.5 * length <= speed * speed / (2.0 * kp[P_IDM_B]) + 1.0:
                 commit = 1
         elif d_yield - 0.5 * length < gap:
