@@ -99,9 +99,9 @@ def _penetration() -> tuple[Variant, ...]:
 
 CAPACITY_PER_ARM = 800.0
 """Entry capacity of one arm of the default HDV model [veh/h]: the all-arms-saturated
-point of ``python scripts/capacity.py --seeds 3`` (799 veh/h entering per arm, 2026-12-15,
-``docs/capacity.csv``); the stress flows are shares of it. The drivers are not yet
-calibrated to HCM 2010 (issue #13): re-measure this when they are."""
+point of ``python scripts/capacity.py --seeds 3`` (804 veh/h entering per arm, 2026-12-15,
+``docs/capacity.csv``; 0.63 of HCM 2010 there, while one saturated entry is within 15% of
+it); the stress flows are shares of it. Re-measure it when the driver model changes."""
 STRESS_FLOW_SHARES = (0.6, 0.9)
 """Demand of ``stress-demand`` as shares of :data:`CAPACITY_PER_ARM` [-]."""
 STRESS_FLOWS = tuple(share * CAPACITY_PER_ARM for share in STRESS_FLOW_SHARES)

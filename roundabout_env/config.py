@@ -109,6 +109,22 @@ class HdvConfig:
     """Per-driver critical gap is uniform in ``[crit_gap_min, crit_gap_max]`` [s]."""
     crit_gap_max: float = 4.5
     """See ``crit_gap_min`` [s]."""
+    gap_clear_margin: float = 0.5
+    """A priority vehicle must reach a conflict point no sooner than this after the yielding
+    driver, at its maximum acceleration (``entry_accel`` entering), has cleared it
+    (``hdv.gap_accepted``, and the priority rule ``hdv.keeps_priority``); chosen from
+    capacity runs, not measured [s]."""
+    entry_accel: float = 2.5
+    """Maximum acceleration of a driver entering through an accepted gap, from committing
+    until it is on the ring; used alike in its gap acceptance (time to clear) and its
+    motion (IDM ``a``), so it does what it planned. Drivers accelerate briskly into a gap:
+    our assumption within the 2-3 m/s^2 that passenger cars reach from a standstill in
+    normal driving (e.g. Bokare and Maurya 2017, Transp. Res. Procedia 25), not fitted
+    [m/s^2]."""
+    yield_decel_max: float = 3.5
+    """Strongest braking of a circulating driver yielding to a committed vehicle nearer the
+    conflict point; one that could not stop at it keeps priority (``hdv.keeps_priority``);
+    an assumption below ``brake_max`` [m/s^2]."""
     exit_gap_factor: float = 0.6
     """Critical gap for crossing the outer lane when leaving from the inner lane, as a share
     of the driver's entry critical gap [-]."""
@@ -170,7 +186,12 @@ class HdvConfig:
     def __post_init__(self) -> None:
         positive(self, "v0_mean", "time_headway", "min_gap", "accel", "decel", "delta",
                  "brake_max", "crit_gap_min", "crit_gap_max", "exit_gap_factor", "look_ahead",
-                 "exit_sigma", "forced_crit_gap")
+                 "exit_sigma", "forced_crit_gap", "yield_decel_max", "entry_accel")
+        require(isinstance(self.gap_clear_margin, (int, float))
+                and math.isfinite(self.gap_clear_margin), "gap_clear_margin",
+                self.gap_clear_margin, "a finite number")
+        require(self.yield_decel_max <= self.brake_max, "yield_decel_max", self.yield_decel_max,
+                f"<= brake_max = {self.brake_max}")
         non_negative(self, "v0_spread", "sigma_accel", "sigma_yaw", "exit_gain",
                      "exit_lane_change_prob", "reaction_time_min", "reaction_delay")
         for name in ("forced_entry_share", "careless_lc_share", "skip_exit_lc_share"):
@@ -602,7 +623,8 @@ def _kernel_vector(params: Params) -> np.ndarray:
         "mult_v_outer": mult[1], "mult_phi_inner": mult[2], "mult_phi_outer": mult[3],
         "exit_gain": h.exit_gain, "exit_sigma": h.exit_sigma,
         "lane_width": params.road.lane_width, "start_spacing": params.scenario.start_spacing,
-        "forced_crit_gap": h.forced_crit_gap,
+        "forced_crit_gap": h.forced_crit_gap, "gap_clear_margin": h.gap_clear_margin,
+        "yield_decel_max": h.yield_decel_max, "entry_accel": h.entry_accel,
     }
     out = np.array([float(values[name]) for name in KERNEL_NAMES])
     out.setflags(write=False)

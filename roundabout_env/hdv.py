@@ -4,18 +4,24 @@ This is the only implementation of the HDV model; the simulator, the IDM baselin
 planners' predictions all call it.
 
 * Longitudinal: IDM (Treiber et al. 2000) on the nearest of (a) the vehicle ahead along the
-  route, (b) vehicles of the other stream at a conflict point ahead, projected onto this
-  vehicle's path at the same distance to the point ("virtual vehicles": whoever is nearer
-  the point goes first), and (c) a stop line at the yield point while the gap is refused.
+  route (including cars just off or onto an exit arc that still overlap the ring lane),
+  (b) vehicles of the other stream at a conflict point ahead, projected onto this
+  vehicle's path at the same distance to the point ("virtual vehicles"), and (c) a stop
+  line at the yield point while the gap is refused.
 * Gap acceptance: before its yield point (the end of the entry lane, or the diverge point of
   an exit that crosses the outer lane) a driver checks each vehicle of the priority stream
-  that will reach the conflict point: the gap is accepted if that vehicle arrives no sooner
-  than the driver's critical gap and no sooner than a safety lag after the driver, at full
-  IDM acceleration, would have cleared the point, or if it will have cleared the point a
-  safety lag before the driver gets there (:func:`gap_accepted`). The driver commits
-  once it accepts and could no longer stop comfortably, or on passing the yield point;
-  committed vehicles are projected onto the priority stream, so circulating drivers react
-  to them (CAVs included).
+  that will reach the conflict point: the gap is accepted if that vehicle's headway is at
+  least the driver's critical gap and it arrives no sooner than a margin after the driver,
+  at its maximum acceleration (``entry_accel`` entering, :func:`max_accel`), would have
+  cleared the point, or if it will have cleared the point before the driver gets there
+  (:func:`gap_accepted`); an entering driver also keeps clear of a queued ring
+  (:func:`room_to_clear`). The driver commits once it accepts and could no longer stop
+  comfortably, or on passing the yield point.
+* Priority with committed vehicles: one rule both drivers evaluate (:func:`keeps_priority`):
+  a circulating driver who would arrive before the committed car has cleared and cannot
+  stop behind it at ``yield_decel_max`` keeps priority and the committed driver stops
+  short of the conflict (``CF_START``) if it can; otherwise whoever is nearer the point
+  goes first (CAVs included as either party).
 * Driver types and failure modes: each HDV's desired speed, time headway (``F_HEADWAY``),
   critical gap and reaction time (``F_REACTION``) are its own (drawn by type,
   ``scenarios._draw_driver``). A circulating driver reacts to a committed vehicle across
@@ -37,10 +43,14 @@ from roundabout_env.geometry import (
     CF_CLEAR,
     CF_IS_EXIT,
     CF_KIND,
+    CF_LEAD_IN,
     CF_MAJOR_S,
     CF_MAJOR_SEG,
     CF_MINOR_S,
+    CF_START,
+    ENTRY_ARC,
     ENTRY_LINE,
+    EXIT_ARC,
     RING,
     SEG_LEN,
     TWO_PI,
@@ -49,10 +59,13 @@ from roundabout_env.geometry import (
     seg_of,
 )
 from roundabout_env.kernel_params import (
+    P_BRAKE_MAX,
+    P_ENTRY_ACCEL,
     P_EXIT_GAIN,
     P_EXIT_GAP_FACTOR,
     P_EXIT_SIGMA,
     P_FORCED_GAP,
+    P_GAP_CLEAR_MARGIN,
     P_IDM_A,
     P_IDM_B,
     P_IDM_DELTA,
@@ -69,6 +82,7 @@ from roundabout_env.kernel_params import (
     P_MULT_V_OUT,
     P_PHIDOT_MAX,
     P_WID,
+    P_YIELD_DECEL,
 )
 from roundabout_env.routes import (
     PC_CUM,
@@ -106,12 +120,12 @@ from roundabout_env.state import (
 FAR = 1.0e6  # gap used when nothing is ahead [m]
 LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane change starts [m]
 LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
-GAP_SAFETY_LAG = 1.0  # time between two vehicles passing a conflict point a driver accepts [s]
 DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the ring lane [m]
+STOP_MARGIN = 0.5  # room a yielding driver keeps to the vehicle it stops for [m]
 
 
 @njit(cache=True, inline="always")
-def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
+def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float, a: float,
               kp: np.ndarray) -> float:
     """IDM acceleration, not yet clipped to the braking limit [m/s^2].
 
@@ -121,9 +135,10 @@ def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
         headway: safe time headway ``T`` [s].
         gap: bumper-to-bumper gap to the leader (``FAR`` for none) [m].
         v_lead: leader speed [m/s].
+        a: maximum acceleration ``a`` (``idm_accel``, or ``entry_accel`` for a driver
+            entering through an accepted gap, :func:`max_accel`) [m/s^2].
         kp: kernel parameters.
     """
-    a = kp[P_IDM_A]
     free = 1.0 - (v / v0) ** kp[P_IDM_DELTA]
     if gap >= FAR:
         return a * free
@@ -131,6 +146,19 @@ def idm_accel(v: float, v0: float, headway: float, gap: float, v_lead: float,
                                 (2.0 * math.sqrt(a * kp[P_IDM_B])))
     g = max(gap, 0.1)
     return a * (free - (s_star / g) ** 2)
+
+
+@njit(cache=True, inline="always")
+def max_accel(ins: np.ndarray, kp: np.ndarray, v: int) -> float:
+    """The driver's maximum acceleration [m/s^2].
+
+    ``entry_accel`` from committing to an entry gap until it is on the ring, else the IDM
+    ``idm_accel``.
+    """
+    stage = ins[I_STAGE, v]
+    if stage == ENTRY_ARC or (stage == ENTRY_LINE and ins[I_COMMITTED, v] == 1):
+        return kp[P_ENTRY_ACCEL]
+    return kp[P_IDM_A]
 
 
 @njit(cache=True, inline="always")
@@ -261,19 +289,35 @@ def time_to_cover(dist: float, v: float, accel: float, v0: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def zone_length(conflicts: np.ndarray, kp: np.ndarray, c: int) -> float:
+    """Centre distance past conflict point ``c`` after which a vehicle has cleared it [m].
+
+    A crossing is cleared once the whole car is out of the other lane's band (``CF_CLEAR``
+    plus half a length and 0.5 m); a merge once the car is a length plus the jam gap ahead.
+    """
+    if conflicts[c, CF_KIND] == 0.0:
+        return conflicts[c, CF_CLEAR] + 0.5 * kp[P_LEN] + 0.5
+    return kp[P_LEN] + kp[P_IDM_S0]
+
+
+@njit(cache=True, inline="always")
 def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
                  d_major: np.ndarray, d_minor: np.ndarray, v: int) -> bool:
     """Gap acceptance of vehicle ``v`` for every conflict behind its next yield point.
 
-    Against each priority vehicle that will reach the conflict point the gap is accepted if
-    that vehicle (a) is not in the conflict zone and arrives no sooner than the driver's
-    critical gap ``tc`` and no sooner than ``GAP_SAFETY_LAG`` after the driver, accelerating
-    at the IDM maximum from its current speed, has cleared the point; or (b) will itself have
-    cleared the point ``GAP_SAFETY_LAG`` before the driver gets there.
+    Against each priority vehicle ``j`` that will reach a conflict point the gap is accepted
+    if (a) ``j`` is more than a length before the point, its headway at the entry's
+    reference line (the time it needs to get there, HCM's critical-headway reference,
+    ``CF_LEAD_IN`` short of the point) is at least the driver's critical headway ``tc``
+    (times ``exit_gap_factor`` at an exit, where the reference is the point itself), and it
+    reaches the point no sooner than ``gap_clear_margin`` after the driver, accelerating
+    from its current speed at ``entry_accel`` (entering) or the IDM ``a`` (exiting), has
+    cleared it (:func:`zone_length`); or (b)
+    ``j`` will itself have cleared the point before the driver gets there.
 
     Failure modes (``I_TRAITS``): a driver who forces entries accepts, on entering, any
-    priority vehicle arriving no sooner than ``forced_crit_gap``, with no clearing lag; one
-    who skips its exit lane change cuts across the outer lane without yielding.
+    priority vehicle ``forced_crit_gap`` or more from the reference line, with no clearing
+    margin; one who skips its exit lane change cuts across the outer lane without yielding.
     """
     exiting = ins[I_STAGE, v] == RING
     traits = ins[I_TRAITS, v]
@@ -283,33 +327,95 @@ def gap_accepted(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.
     length = kp[P_LEN]
     speed = fs[F_V, v]
     v0 = fs[F_V0, v]
-    a = kp[P_IDM_A]
+    a = kp[P_IDM_A] if exiting else kp[P_ENTRY_ACCEL]
     tc = fs[F_CRIT_GAP, v] * (kp[P_EXIT_GAP_FACTOR] if exiting else 1.0)
+    margin = kp[P_GAP_CLEAR_MARGIN]
     if forced:
         tc = kp[P_FORCED_GAP]
     for c in range(conflicts.shape[0]):
         d_own = d_minor[c, v]
         if math.isnan(d_own) or (conflicts[c, CF_IS_EXIT] == 1.0) != exiting:
             continue
-        if conflicts[c, CF_KIND] == 0.0:
-            zone_back = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5
-        else:
-            zone_back = length + kp[P_IDM_S0]
+        zone_back = zone_length(conflicts, kp, c)
+        lead_in = conflicts[c, CF_LEAD_IN]
         t_own_arrive = time_to_cover(d_own - 0.5 * length, speed, a, v0)
         t_own_clear = time_to_cover(d_own + zone_back, speed, a, v0)
         for j in range(fs.shape[1]):
             dj = d_major[c, j]
             if j == v or math.isnan(dj) or dj < -zone_back:
                 continue
-            if dj <= length:
-                return False
             vj = max(fs[F_V, j], 0.1)
-            t_arrive = dj / vj
-            after = t_arrive >= tc and (forced or t_arrive >= t_own_clear + GAP_SAFETY_LAG)
-            before = (dj + zone_back) / vj + GAP_SAFETY_LAG <= t_own_arrive
+            after = dj > length and (dj - lead_in) / vj >= tc and \
+                (forced or dj / vj >= t_own_clear + margin)
+            before = (dj + zone_back) / vj <= t_own_arrive
             if not (after or before):
                 return False
     return True
+
+
+@njit(cache=True, inline="always")
+def room_to_clear(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
+                  d_minor: np.ndarray, v: int, gap_route: float, v_route: float) -> bool:
+    """Whether an entering driver would have room to clear its merge ("keep clear").
+
+    A driver does not enter while the car ahead on its route, moving on at its present
+    speed for as long as the driver needs to clear the merge (at ``entry_accel``), would
+    still be too near for the driver's rear to get a jam gap past the merge point: it would
+    stop in the circulating lane and block it. Exits always have room.
+
+    Args:
+        fs: float state.
+        ins: integer state.
+        conflicts: conflict table.
+        kp: kernel parameters.
+        d_minor: ``[C, V]`` distances to the conflict points as the yielding stream [m].
+        v: the driver.
+        gap_route: bumper-to-bumper gap to the car ahead on its route (``FAR``: none) [m].
+        v_route: that car's speed [m/s].
+    """
+    if ins[I_STAGE, v] == RING or gap_route >= FAR:
+        return True
+    for c in range(conflicts.shape[0]):
+        if conflicts[c, CF_KIND] == 1.0 and not math.isnan(d_minor[c, v]):
+            t_clear = time_to_cover(d_minor[c, v] + zone_length(conflicts, kp, c), fs[F_V, v],
+                                    kp[P_ENTRY_ACCEL], fs[F_V0, v])
+            return gap_route + v_route * t_clear >= d_minor[c, v] + 0.5 * kp[P_LEN] + \
+                kp[P_IDM_S0]
+    return True
+
+
+@njit(cache=True, inline="always")
+def keeps_priority(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: np.ndarray,
+                   c: int, major: int, minor: int, d_major: float, d_minor: float) -> bool:
+    """Whether a circulating driver keeps priority over a committed yielding-stream vehicle.
+
+    It does when it would reach conflict point ``c`` before the committed vehicle, at its
+    maximum acceleration (:func:`max_accel`), has cleared the point plus
+    ``gap_clear_margin`` (the clearing test of :func:`gap_accepted`), and it cannot stop
+    behind that vehicle's projection: covering the rest of its reaction time at constant
+    speed and then braking at ``yield_decel_max`` needs more than the gap less
+    ``STOP_MARGIN``. Both drivers evaluate this same rule (:func:`driver_model`), so they
+    never both go or both wait.
+
+    Args:
+        fs: float state.
+        ins: integer state.
+        conflicts: conflict table.
+        kp: kernel parameters.
+        c: conflict point.
+        major: the circulating vehicle.
+        minor: the committed vehicle.
+        d_major: the circulating vehicle's distance to the point [m].
+        d_minor: the committed vehicle's distance to the point [m].
+    """
+    speed = fs[F_V, major]
+    t_clear = time_to_cover(d_minor + zone_length(conflicts, kp, c), fs[F_V, minor],
+                            max_accel(ins, kp, minor), fs[F_V0, minor])
+    if d_major >= (t_clear + kp[P_GAP_CLEAR_MARGIN]) * speed:
+        return False
+    reaction_left = max(fs[F_REACTION, major] - fs[F_COMMIT_AGE, minor], 0.0)
+    need = speed * reaction_left + speed * speed / (2.0 * kp[P_YIELD_DECEL])
+    return d_major - d_minor - kp[P_LEN] - STOP_MARGIN < need
 
 
 @njit(cache=True)
@@ -329,7 +435,8 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     v_lead = 0.0
     n_v = fs.shape[1]
     # (a) Vehicles ahead along the route; on the ring also those of the other lane whose
-    # footprint reaches into this one (mid lane change, drifting).
+    # footprint reaches into this one (mid lane change, drifting), and those just off it on
+    # an exit arc that still overlaps it.
     ring_lane = -1
     for p in range(npieces[v]):
         if pieces[v, p, PC_SEG] < 2:
@@ -337,6 +444,14 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     r_v = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
     reach = kp[P_WID] + 0.3
     own = pieces[v]  # one view, not one per vehicle ahead
+    # Just off the ring on an exit arc, a car still overlaps the lane it left: ring cars
+    # ahead on it within DIVERGE_OVERLAP of the diverge point are leaders too.
+    left_lane = -1
+    left_s = 0.0
+    if ins[I_STAGE, v] == EXIT_ARC and fs[F_S, v] < DIVERGE_OVERLAP:
+        left_lane = ins[I_LANE, v]
+        left_s = diverge_theta[ins[I_ARM_OUT, v], left_lane] * ring_radius[left_lane] + \
+            fs[F_S, v]
     for j in range(n_v):
         if j == v or ins[I_STATUS, j] != ACTIVE:
             continue
@@ -350,11 +465,34 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
                     (ins[I_STAGE, v] == RING and abs(r_j - r_v) < reach):
                 s_j = s_j / ring_radius[sj] * ring_radius[ring_lane]
                 sj = ring_lane
+        elif stage_j == EXIT_ARC and s_j < DIVERGE_OVERLAP and ring_lane >= 0:
+            # Just off the ring: its footprint still overlaps the lane it leaves.
+            lane_j = ins[I_LANE, j]
+            s_j = mod_positive(diverge_theta[ins[I_ARM_OUT, j], lane_j] * ring_radius[lane_j]
+                               + s_j, TWO_PI * ring_radius[lane_j])
+            sj = lane_j
         d = path_distance(own, npieces[v], sj, s_j, ring_radius, DIVERGE_OVERLAP)
+        if stage_j == RING and sj == left_lane:
+            d = mod_positive(s_j - left_s, TWO_PI * ring_radius[sj])
+            if d > DIVERGE_OVERLAP + length:
+                continue
         if d >= 0.0 and d <= look and d - length < gap:
             gap = d - length
             v_lead = fs[F_V, j]
-    # (b) The other stream at each conflict point ahead, projected onto this path.
+    gap_route = gap
+    v_route = v_lead
+    # (b) The other stream at each conflict point ahead, projected onto this path. One
+    # priority rule, evaluated alike by both drivers (:func:`keeps_priority`): a circulating
+    # driver keeps priority over a committed yielding-stream vehicle if it cannot stop behind
+    # it at yield_decel_max after what is left of its reaction time; the committed driver
+    # then stops short of the conflict if it still can (else the circulating one brakes at
+    # its limit). Otherwise whoever is nearer the point goes first, and a circulating driver
+    # yields to a nearer committed vehicle, once it has reacted, at most at yield_decel_max.
+    gap_yield = FAR
+    v_yield = 0.0
+    gap_emergency = FAR
+    v_emergency = 0.0
+    speed_v = fs[F_V, v]
     for c in range(conflicts.shape[0]):
         minor = not math.isnan(d_minor[c, v])
         mine = d_minor[c, v] if minor else d_major[c, v]
@@ -363,31 +501,59 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
             continue  # an uncommitted minor vehicle is handled by gap acceptance below
         clear = conflicts[c, CF_CLEAR] + 0.5 * length + 0.5 if conflicts[c, CF_KIND] == 0.0 \
             else 0.0
+        stop_gap = mine - conflicts[c, CF_START] - 0.5 * length  # front to conflict start
         for j in range(n_v):
             if j == v:
                 continue
             dj = d_major[c, j] if minor else d_minor[c, j]
-            if math.isnan(dj) or dj < -clear or dj > mine or (dj == mine and j > v):
+            if math.isnan(dj) or dj < -clear or dj > look:
                 continue
-            if not minor and (ins[I_COMMITTED, j] == 0
-                              or fs[F_COMMIT_AGE, j] < fs[F_REACTION, v]):
-                continue  # it yields by itself, or this driver has not yet reacted to it
+            nearer = dj < mine or (dj == mine and j < v)
+            if minor:
+                if nearer:
+                    g = mine - dj - length
+                    if g < gap:
+                        gap = g
+                        v_lead = fs[F_V, j]
+                elif keeps_priority(fs, ins, conflicts, kp, c, j, v, dj, mine) and \
+                        stop_gap >= speed_v * speed_v / (2.0 * kp[P_BRAKE_MAX]) and \
+                        stop_gap < gap:
+                    gap = stop_gap
+                    v_lead = 0.0
+                continue
+            if not nearer or ins[I_COMMITTED, j] == 0 or \
+                    fs[F_COMMIT_AGE, j] < fs[F_REACTION, v]:
+                continue  # behind, not committed, or not yet reacted to
             g = mine - dj - length
-            if g < gap:
-                gap = g
-                v_lead = fs[F_V, j]
+            if not keeps_priority(fs, ins, conflicts, kp, c, v, j, mine, dj):
+                if g < gap_yield:
+                    gap_yield = g
+                    v_yield = fs[F_V, j]
+            elif dj - conflicts[c, CF_START] - 0.5 * length < \
+                    fs[F_V, j] ** 2 / (2.0 * kp[P_BRAKE_MAX]) and g < gap_emergency:
+                gap_emergency = g  # it can no longer stop short of the conflict
+                v_emergency = fs[F_V, j]
     # (c) Stop line while the gap is refused.
     commit = 0
     d_yield = _yield_distance(fs, ins, seg, v)
     if not math.isnan(d_yield) and d_yield <= look:
         speed = fs[F_V, v]
-        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v):
+        if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v) and \
+                room_to_clear(fs, ins, conflicts, kp, d_minor, v, gap_route, v_route):
             if d_yield - 0.5 * length <= speed * speed / (2.0 * kp[P_IDM_B]) + 1.0:
                 commit = 1
         elif d_yield - 0.5 * length < gap:
             gap = d_yield - 0.5 * length
             v_lead = 0.0
-    accel = idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap, v_lead, kp)
+    a_max = max_accel(ins, kp, v)
+    accel = idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap, v_lead, a_max, kp)
+    if gap_yield < FAR:
+        accel = min(accel, max(-kp[P_YIELD_DECEL],
+                               idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap_yield,
+                                         v_yield, a_max, kp)))
+    if gap_emergency < FAR:
+        accel = min(accel, idm_accel(fs[F_V, v], fs[F_V0, v], fs[F_HEADWAY, v], gap_emergency,
+                                     v_emergency, a_max, kp))
     # Lane plan: move to the planned exit lane while the exit is near enough.
     request = 0
     lane = ins[I_LANE, v]
