@@ -14,11 +14,16 @@ register("mcts-d8", "planners.mcts:mcts_d8")
 register("mcts-d3", "planners.mcts:mcts_d3")
 register("mcts-baseline", "planners.mcts:mcts_baseline")
 register("mcts", "planners.mcts:MctsPlanner")
+register("mcts-d8-decoupled", "planners.mcts:mcts_d8_decoupled")
+register("mcts-d8-decentralised", "planners.mcts:mcts_d8_decentralised")
+for _ms in (5, 10, 20, 50):  # planners.mcts.ANYTIME_BUDGETS_MS
+    register(f"mcts-d8-t{_ms}", f"planners.mcts:mcts_d8_t{_ms}")
 register("nash", "baselines.nash:NashPlanner")
 register("stackelberg", "baselines.stackelberg:StackelbergPlanner")
 register("ppo", "baselines.rl:ppo")
 register("sac", "baselines.rl:sac")
 register("blind-constant", "baselines.blind:blind_constant")
 register("blind-throttle", "baselines.blind:blind_throttle")
+
 
 __all__ = ["Planner", "make", "names", "register"]

@@ -11,8 +11,9 @@ it: one nominal step with that action and every other CAV on its default action,
 agent's verdict from ``safety.assess_kernel`` and the yield rule (``search.agent_risk``).
 Unsafe actions are pruned for that agent at that node; when all of an agent's candidates are
 unsafe, the least risky by ``search.held_risk`` (with the same tolerance towards the default
-action) is ``FORCED``. Rollouts, rewards, backup discounting and the decision (most visited
-admissible action of each agent at the root) follow ``planners.search``.
+action) is ``FORCED``. Rollouts, values (each agent's statistics hold the returns of its own
+credit), backup discounting and the decision (most visited admissible action of each agent
+at the root) follow ``planners.search``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from planners.search import (
     evaluate,
     held_risk,
     least_risky,
-    step_reward,
+    step_value,
     widening_limit,
 )
 from planners.tree import (
@@ -52,10 +53,7 @@ from planners.tree import (
     T_LEVEL,
     T_N_CHILDREN,
     T_PARENT,
-    T_REWARD,
     T_RISK,
-    T_VALUE,
-    T_VALUE0,
     T_VISITS,
     TERMINAL,
 )
@@ -224,15 +222,16 @@ def _find_child(x: int, joint: np.ndarray, arms_joint: np.ndarray, links: np.nda
 
 @njit(cache=True)
 def _new_child(x: int, joint: np.ndarray, ints: np.ndarray, floats: np.ndarray,
-               sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
+               reward: np.ndarray, value0: np.ndarray, sf: np.ndarray, si: np.ndarray,
+               st: np.ndarray, default: np.ndarray,
                refused: np.ndarray, counts: np.ndarray, arms_joint: np.ndarray,
                links: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
                diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
                fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
                kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
                levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
-               noise: np.ndarray) -> int:
-    """Create the child of ``x`` reached by ``joint``: step, reward, defaults, rollout."""
+               vc: np.ndarray, noise: np.ndarray) -> int:
+    """Create the child of ``x`` reached by ``joint``: step, values, defaults, rollout."""
     c = counts[K_NODES]
     counts[K_NODES] += 1
     ints[T_PARENT, c] = x
@@ -249,21 +248,22 @@ def _new_child(x: int, joint: np.ndarray, ints: np.ndarray, floats: np.ndarray,
     dt = kp_nominal[P_DT]
     st[c] = st[x] + dt
     f, i = sf[c], si[c]
-    floats[T_REWARD, c] = step_reward(sf[x], si[x], f, i, st[c], seg, merge_theta,
-                                      diverge_theta, conflicts, drivable, fillets, ring_radius,
-                                      kp_nominal, sp, horizon, w, cfg[C_V_DES], wt)[0]
+    reward[c] = step_value(sf[x], si[x], f, i, st[c], seg, merge_theta, diverge_theta,
+                           conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon,
+                           w, cfg[C_V_DES], slots, wt, vc)[0]
     floats[T_RISK, c] = 0.0
     state_rules(f, i, seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
                 ring_radius, kp_nominal, levels, default[c], refused[c])
     ints[T_FLAGS, c] = SAFE if any_scored_active(i, wt) else SAFE | TERMINAL
-    evaluate(c, ints, floats, sf, si, st, seg, merge_theta, diverge_theta, conflicts, drivable,
-             fillets, ring_radius, kp_rollout, w, wt, cfg, noise)
+    evaluate(c, ints, reward, value0, sf, si, st, seg, merge_theta, diverge_theta, conflicts,
+             drivable, fillets, ring_radius, kp_rollout, w, slots, wt, cfg, vc, noise)
     return c
 
 
 @njit(cache=True)
-def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, sf: np.ndarray, si: np.ndarray,
-                      st: np.ndarray, default: np.ndarray, refused: np.ndarray,
+def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, reward: np.ndarray,
+                      value0: np.ndarray, sf: np.ndarray, si: np.ndarray, st: np.ndarray,
+                      default: np.ndarray, refused: np.ndarray,
                       counts: np.ndarray, qbounds: np.ndarray, arms_stats: np.ndarray,
                       arms_flags: np.ndarray, arms_cand: np.ndarray, n_cand: np.ndarray,
                       arms_joint: np.ndarray, links: np.ndarray, seg: np.ndarray,
@@ -271,7 +271,7 @@ def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, sf: np.ndarray, si: 
                       conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
                       ring_radius: np.ndarray, kp_nominal: np.ndarray, kp_rollout: np.ndarray,
                       sp: np.ndarray, horizon: int, w: np.ndarray, levels: np.ndarray,
-                      slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
+                      slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray,
                       noise: np.ndarray) -> None:
     """Run ``noise.shape[0]`` decoupled iterations (module docstring)."""
     n_agents = slots.shape[0]
@@ -287,7 +287,7 @@ def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, sf: np.ndarray, si: 
         n_path = 1
         while True:
             if (ints[T_FLAGS, x] & TERMINAL) != 0 or ints[T_LEVEL, x] >= d_max:
-                value = floats[T_VALUE0, x]
+                leaf = x
                 break
             for k in range(n_agents):
                 joint[k] = _select_arm(x, k, cfg[C_E_EXP], True, arms_stats, arms_flags,
@@ -298,33 +298,33 @@ def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, sf: np.ndarray, si: 
             c = _find_child(x, joint, arms_joint, links)
             if c < 0:
                 if counts[K_NODES] >= capacity:
-                    value = floats[T_VALUE0, x]
+                    leaf = x
                     break
-                c = _new_child(x, joint, ints, floats, sf, si, st, default, refused, counts,
-                               arms_joint, links, seg, merge_theta, diverge_theta, conflicts,
-                               drivable, fillets, ring_radius, kp_nominal, kp_rollout, sp,
-                               horizon, w, levels, slots, wt, cfg, noise[it])
+                c = _new_child(x, joint, ints, floats, reward, value0, sf, si, st, default,
+                               refused, counts, arms_joint, links, seg, merge_theta,
+                               diverge_theta, conflicts, drivable, fillets, ring_radius,
+                               kp_nominal, kp_rollout, sp, horizon, w, levels, slots, wt, cfg,
+                               vc, noise[it])
                 path[n_path] = c
                 n_path += 1
-                value = floats[T_VALUE0, c]
+                leaf = c
                 break
             path[n_path] = c
             n_path += 1
             x = c
-        g = value
+        g = value0[leaf].copy()
         for m in range(n_path - 1, 0, -1):
             node = path[m]
             parent = path[m - 1]
             floats[T_VISITS, node] += 1.0
-            floats[T_VALUE, node] += g
             for k in range(n_agents):
                 a = arms_joint[node, k]
                 arms_stats[parent, k, a, A_VISITS] += 1.0
-                arms_stats[parent, k, a, A_VALUE] += g
+                arms_stats[parent, k, a, A_VALUE] += g[k]
                 q = arms_stats[parent, k, a, A_VALUE] / arms_stats[parent, k, a, A_VISITS]
                 qbounds[0] = min(qbounds[0], q)
                 qbounds[1] = max(qbounds[1], q)
-            g = floats[T_REWARD, parent] + cfg[C_GAMMA] * g
+            g = reward[parent] + cfg[C_GAMMA] * g
         floats[T_VISITS, 0] += 1.0
         counts[K_ITERATIONS] += 1
 

@@ -11,9 +11,12 @@ Modes (:attr:`MctsConfig.mode`):
 - ``"joint"`` (default): one tree over the joint action of all live CAVs, expanded agent by
   agent (one tree level per CAV, in slot order), the safety mask of each agent's actions
   computed with the actions already fixed for the earlier agents and the default actions
-  for the later ones. The value is the team reward (exact for a shared reward).
+  for the later ones. Each agent's level is searched on its own value: its credit of the
+  paper's reward, by the allocation ``params.paper_reward.credit_method`` names (Shapley,
+  equal or distance-weighted; ``planners.rollout.step_values``).
 - ``"decoupled"``: decoupled UCT (``planners.decoupled``): one tree level per look-ahead
-  step, each CAV choosing its action by UCB1 over its own statistics at the node.
+  step, each CAV choosing its action by UCB1 over its own statistics (of its own credit) at
+  the node.
 - ``"decentralised"``: each CAV plans alone (its own tree and budget), the other CAVs
   predicted by the default policy; its value is its cooperative reward ``Q_self + lambda
   Q_other``.
@@ -36,11 +39,20 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
 
 from planners.decoupled import ArmStats, decide_decoupled, iterate_decoupled
+from planners.rollout import (
+    N_VALUE_CFG,
+    V_FLOOR,
+    V_LAMBDA,
+    V_METHOD,
+    V_W_COALITION,
+    VALUE_TEAM,
+)
 from planners.search import (
     C_ALPHA_PW,
     C_C_PW,
@@ -60,6 +72,7 @@ from planners.search import (
 from planners.tree import N_ACTIONS, T_LEVEL, Tree
 from roundabout_env.actions import ACCEL_FRACTIONS, continuous_equivalent
 from roundabout_env.config import Params, apply_overrides
+from roundabout_env.credit import CREDIT_CODES
 from roundabout_env.env import Snapshot
 from roundabout_env.safety.params import nominal_kernel, safety_vector
 from roundabout_env.state import ACTIVE, I_IS_CAV, I_STATUS
@@ -69,12 +82,12 @@ RISK_MODELS = ("adaptive", "fixed")
 
 FIXED_RISK_OVERRIDES: tuple[tuple[str, Any], ...] = (
     ("kappa_v", 0.0), ("beta_v", 0.0), ("beta_phi", 0.0), ("beta_l", 0.0),
-    ("zone_radius", 1e-6), ("w2_cc", 0.0), ("w2_ch", 0.0), ("w3_ch", 0.0),
+    ("zone_factor", False), ("w2_cc", 0.0), ("w2_ch", 0.0), ("w3_ch", 0.0),
     ("uncertainty_model", "deterministic"),
 )
 """Safety-config overrides of ``risk_model="fixed"`` (the paper's "Baseline": MCTS without
-adaptive risk evaluation): ``d_safe = d_min`` (no speed, heading or lane factor, and a zone
-radius of 1 micrometre, so no interaction-zone factor in practice),
+adaptive risk evaluation): ``d_safe = d_min`` (no speed, heading, lane or interaction-zone
+factor),
 ``Q = w1 r_inst`` (no temporal risk, no ``C_ih``) and a deterministic HDV prediction."""
 
 
@@ -106,8 +119,8 @@ class MctsConfig:
     rollout_noise: bool = True
     """Sample the HDVs from the simulator's noise model in rollouts (else nominal IDM)."""
     max_nodes: int = 20000
-    """Tree capacity when a time budget is set (else ``iterations + 15 A + 1``) [-]."""
-    chunk: int = 16
+    """Tree capacity when a time budget is set (else ``4 iterations + 15 A + 1``) [-]."""
+    chunk: int = 4
     """Iterations between two clock checks when a time budget is set [-]."""
 
     def __post_init__(self) -> None:
@@ -146,6 +159,8 @@ class _World:
     w: np.ndarray
     levels: np.ndarray
     cfg: np.ndarray
+    credit: np.ndarray
+    team: np.ndarray
     lambda_cav: float
 
 
@@ -175,6 +190,7 @@ class MctsPlanner:
         self._rng = np.random.default_rng(0)
         self._world: _World | None = None
         self.last_tree: Tree | None = None
+        self._trees: dict[tuple[int, int, int], Tree] = {}
         """The tree of the last search (the last agent's in ``"decentralised"`` mode)."""
 
     def reset(self, seed: int | None = None) -> None:
@@ -198,12 +214,20 @@ class MctsPlanner:
         vec[C_D_MAX] = cfg.d_max
         vec[C_V_DES] = d.v_des
         nominal = nominal_kernel(inner)
+        reward = params.paper_reward
+        credit = np.zeros(N_VALUE_CFG)
+        credit[V_METHOD] = CREDIT_CODES[reward.credit_method]
+        credit[V_LAMBDA] = reward.lambda_cav
+        credit[V_W_COALITION] = reward.w_coalition
+        credit[V_FLOOR] = reward.distance_floor
+        team = np.zeros(N_VALUE_CFG)
+        team[V_METHOD] = VALUE_TEAM
         self._world = _World(
             params=params, geo=params.geometry.kernel_arrays, kp_nominal=nominal,
             kp_rollout=inner.kernel if cfg.rollout_noise else nominal,
             sp=safety_vector(inner), horizon=inner.safety.horizon,
             w=params.paper_reward.vector, levels=d.a_max * np.asarray(ACCEL_FRACTIONS),
-            cfg=vec, lambda_cav=params.paper_reward.lambda_cav)
+            cfg=vec, credit=credit, team=team, lambda_cav=reward.lambda_cav)
         return self._world
 
     def act(self, observations: dict[str, np.ndarray], snapshot: Snapshot) -> dict[str, Any]:
@@ -220,14 +244,15 @@ class MctsPlanner:
         totals = np.zeros(6)
         if self.config.mode in ("joint", "decoupled"):
             wt = cav.astype(np.float64)
-            chosen, safe = self._search(view, state, slots, wt, start, totals)
+            chosen, safe = self._search(view, state, slots, wt, view.credit, start, totals)
         else:
             chosen = np.empty(len(agents), dtype=np.int64)
             safe = np.empty(len(agents), dtype=np.int64)
             for k, slot in enumerate(slots):
                 wt = view.lambda_cav * cav.astype(np.float64)
                 wt[slot] = 1.0
-                c, s = self._search(view, state, slots[k:k + 1], wt, start, totals)
+                c, s = self._search(view, state, slots[k:k + 1], wt, view.team, start,
+                                    totals)
                 chosen[k], safe[k] = c[0], s[0]
         out = {a: self._to_env_action(int(chosen[k]), int(slots[k]), snapshot, view)
                for k, a in enumerate(agents)}
@@ -245,47 +270,52 @@ class MctsPlanner:
         return out
 
     def _search(self, view: _World, state: Any, slots: np.ndarray, wt: np.ndarray,
-                start: float, totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                vc: np.ndarray, start: float,
+                totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.config
         n_agents = slots.shape[0]
         timed = cfg.time_budget_s is not None
-        capacity = cfg.max_nodes if timed else cfg.iterations + N_ACTIONS * n_agents + 1
-        tree = Tree.allocate(capacity, state.n)
+        capacity = cfg.max_nodes if timed else 4 * cfg.iterations + N_ACTIONS * n_agents + 1
+        tree = self._tree(capacity, state.n, n_agents)
         tree.sf[0] = state.f
         tree.si[0] = state.i
         tree.st[0] = state.t
         geo = view.geo
         init_root(tree.ints, tree.floats, tree.cand, tree.sf, tree.si, tree.default,
                   tree.refused, tree.counts, *geo, view.kp_nominal, view.levels, slots)
-        shape = (cfg.iterations, cfg.d_max, 2, state.n)
-        noise = self._rng.standard_normal(shape) if cfg.rollout_noise else np.zeros(shape)
-        common = (tree.ints, tree.floats, tree.children, tree.cand, tree.sf, tree.si, tree.st,
-                  tree.default, tree.refused, tree.counts, tree.qbounds, *geo, view.kp_nominal,
-                  view.kp_rollout, view.sp, view.horizon, view.w, view.levels, slots, wt,
-                  view.cfg)
+        common = (tree.ints, tree.floats, tree.children, tree.cand, tree.reward, tree.value0,
+                  tree.sf, tree.si, tree.st, tree.default, tree.refused, tree.counts,
+                  tree.qbounds, *geo, view.kp_nominal, view.kp_rollout, view.sp, view.horizon,
+                  view.w, view.levels, slots, wt, view.cfg, vc)
         decoupled = cfg.mode == "decoupled"
         if decoupled:
             arms = ArmStats.allocate(capacity, n_agents)
-            rest = (tree.ints, tree.floats, tree.sf, tree.si, tree.st, tree.default,
-                    tree.refused, tree.counts, tree.qbounds, arms.stats, arms.flags, arms.cand,
-                    arms.n_cand)
+            rest = (tree.ints, tree.floats, tree.reward, tree.value0, tree.sf, tree.si, tree.st,
+                    tree.default, tree.refused, tree.counts, tree.qbounds, arms.stats,
+                    arms.flags, arms.cand, arms.n_cand)
         step = cfg.chunk if timed else cfg.iterations
         done = 0
-        while done < cfg.iterations:
+        first = None
+        while done < cfg.iterations and tree.counts[K_NODES] < capacity:
+            n_it = min(step, cfg.iterations - done)
+            shape = (n_it, cfg.d_max, 2, state.n)  # drawn per chunk: a time budget lifts
+            noise = self._rng.standard_normal(shape) if cfg.rollout_noise else np.zeros(shape)
+            if first is None:
+                first = noise[0]
             if decoupled:
                 iterate_decoupled(*rest, arms.joint, arms.links, *geo, view.kp_nominal,
                                   view.kp_rollout, view.sp, view.horizon, view.w, view.levels,
-                                  slots, wt, view.cfg, noise[done:done + step])
+                                  slots, wt, view.cfg, vc, noise)
             else:
-                iterate(*common, noise[done:done + step])
-            done += step
+                iterate(*common, noise)
+            done += n_it
             if timed and time.perf_counter() - start >= cfg.time_budget_s:
                 break
         if decoupled:
-            result = decide_decoupled(tree.floats, *rest[2:], *geo, view.kp_nominal, view.sp,
+            result = decide_decoupled(tree.floats, *rest[4:], *geo, view.kp_nominal, view.sp,
                                       view.horizon, view.levels, slots, view.cfg)
         else:
-            result = decide(*common, noise[0])
+            result = decide(*common, first)
         self.last_tree = tree
         counts = tree.counts
         totals[0] += done
@@ -296,6 +326,20 @@ class MctsPlanner:
         totals[4] = max(totals[4], float(levels.max()) / (1 if decoupled else n_agents))
         totals[5] += counts[K_ITERATIONS]
         return result[0], result[1]
+
+    def _tree(self, capacity: int, n_vehicles: int, n_agents: int) -> Tree:
+        """An empty tree of this shape, reused across decisions.
+
+        Allocating 20,000 nodes costs several milliseconds, a time budget's worth.
+        """
+        key = (capacity, n_vehicles, n_agents)
+        tree = self._trees.get(key)
+        if tree is None:
+            if len(self._trees) >= 8:
+                self._trees.clear()
+            tree = self._trees[key] = Tree.allocate(capacity, n_vehicles, n_agents)
+        tree.clear()
+        return tree
 
     @staticmethod
     def _to_env_action(action: int, slot: int, snapshot: Snapshot, view: _World) -> Any:
@@ -318,3 +362,28 @@ def mcts_baseline(**overrides: Any) -> MctsPlanner:
     """MCTS without adaptive risk evaluation (``risk_model="fixed"``, deterministic HDVs)."""
     return MctsPlanner(MctsConfig(d_max=8, risk_model="fixed", rollout_noise=False),
                        name="mcts-baseline", **overrides)
+
+
+def mcts_d8_mode(mode: str, **overrides: Any) -> MctsPlanner:
+    """The proposed method in another search mode (``"decoupled"`` or ``"decentralised"``)."""
+    return MctsPlanner(MctsConfig(d_max=8, mode=mode), name=f"mcts-d8-{mode}", **overrides)
+
+
+def mcts_d8_anytime(budget_ms: int, **overrides: Any) -> MctsPlanner:
+    """The proposed method on a wall-clock budget of ``budget_ms`` per decision.
+
+    The iteration cap is lifted (``iterations=100000``), so the clock alone ends the search
+    and the result depends on the machine's speed (and its load).
+    """
+    return MctsPlanner(MctsConfig(d_max=8, iterations=100000, time_budget_s=budget_ms / 1e3),
+                       name=f"mcts-d8-t{budget_ms}", **overrides)
+
+
+mcts_d8_decoupled = partial(mcts_d8_mode, "decoupled")
+mcts_d8_decentralised = partial(mcts_d8_mode, "decentralised")
+ANYTIME_BUDGETS_MS = (5, 10, 20, 50)
+"""Budgets of the registered anytime variants ``mcts-d8-t5`` .. ``mcts-d8-t50`` [ms]."""
+mcts_d8_t5 = partial(mcts_d8_anytime, 5)
+mcts_d8_t10 = partial(mcts_d8_anytime, 10)
+mcts_d8_t20 = partial(mcts_d8_anytime, 20)
+mcts_d8_t50 = partial(mcts_d8_anytime, 50)

@@ -6,13 +6,18 @@ noise-free HDV model as the CAVs' default action
 ``safety.assessment.assess_kernel`` for the safety validation and the pair risks, and
 ``rewards.components_kernel`` for the paper's reward components. There is no second model.
 
-Rewards: a step is scored by ``sum_v wt[v] * (Q_safety + Q_eff + Q_comfort + Q_lane)[v]`` over
-the CAV slots, ``wt`` being 1 for every planned agent in the joint search (the sum of the
-cooperative ``R_i`` over a group equals the sum of the components, so this is the shared
-team reward) and ``(1, lambda_cav, ...)`` for a CAV planning alone. Tree steps use the full
-components with the pair risks and C2B penalty of the assessment; rollout steps (beyond the
-tree, CAVs on the default policy, HDV noise sampled) skip the assessment for speed, so they
-score ``Q_eff``, ``Q_comfort``, ``Q_lane`` and the crash / off-road part of ``Q_safety``.
+Values: a step is worth ``[A]`` values, one per planned agent (:func:`step_values`, the
+value configuration ``vc`` of :data:`V_METHOD` .. :data:`V_FLOOR`). With a credit method
+(the joint and decoupled searches) each agent's value is its credit of the paper's reward
+(``rewards.credits_kernel``: the cooperative rewards ``R_i`` of the planned agents active at
+the step's start, the pairwise coalition game with the C2C risks, allocated by the Shapley
+value, equal shares or distance-weighted shares, as ``PaperRewardConfig.credit_method``
+names). With :data:`VALUE_TEAM` (a CAV planning alone) every entry is ``sum_v wt[v] *
+(Q_safety + Q_eff + Q_comfort + Q_lane)[v]``, ``wt = (1, lambda_cav, ...)``. Tree steps use
+the full components with the pair risks and C2B penalty of the assessment; rollout steps
+(beyond the tree, CAVs on the default policy, HDV noise sampled) skip the assessment for
+speed, so they score ``Q_eff``, ``Q_comfort``, ``Q_lane`` and the crash / off-road part of
+``Q_safety`` (no pair risks, so no coalition terms).
 """
 
 from __future__ import annotations
@@ -30,9 +35,16 @@ from roundabout_env.dynamics import (
     step_kernel_into,
 )
 from roundabout_env.hdv import gap_accepted
-from roundabout_env.kernel_params import P_DT
-from roundabout_env.rewards import components_kernel
+from roundabout_env.kernel_params import P_DT, P_LEN, P_WID
+from roundabout_env.rewards import components_kernel, credits_kernel
 from roundabout_env.state import ACTIVE, I_COMMITTED, I_IS_CAV, I_STATUS
+
+V_METHOD, V_LAMBDA, V_W_COALITION, V_FLOOR = range(4)
+"""Entries of the value configuration ``vc``: credit method code (or :data:`VALUE_TEAM`),
+``lambda_cav``, ``w_coalition``, ``distance_floor`` [m]."""
+N_VALUE_CFG = 4
+VALUE_TEAM = -1.0
+"""``vc[V_METHOD]`` of the weighted team reward (no credit allocation)."""
 
 
 @njit(cache=True)
@@ -143,6 +155,35 @@ def team_reward(comps: np.ndarray, wt: np.ndarray) -> float:
 
 
 @njit(cache=True)
+def step_values(comps: np.ndarray, i_b: np.ndarray, f_a: np.ndarray, i_a: np.ndarray,
+                slots: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, pair_q: np.ndarray,
+                pair_kind: np.ndarray, wt: np.ndarray, vc: np.ndarray, conflicts: np.ndarray,
+                kp: np.ndarray) -> np.ndarray:
+    """``[A]`` value of one step to each planned agent (module docstring).
+
+    Args:
+        comps: ``[N_COMPONENTS, V]`` reward components of the step.
+        i_b: ``[N_INT, V]`` int state before the step.
+        f_a: ``[N_FLOAT, V]`` float state after it.
+        i_a: ``[N_INT, V]`` int state after it.
+        slots: ``[A]`` vehicle slots of the planned agents.
+        pair_i: ``[P]`` first slot of each assessed pair (empty in rollouts).
+        pair_j: ``[P]`` second slot of each pair.
+        pair_q: ``[P]`` risk of each pair.
+        pair_kind: ``[P]`` pair kind (``rewards.PAIR_C2C`` / ``PAIR_C2H``).
+        wt: ``[V]`` reward weight per slot (:data:`VALUE_TEAM` only).
+        vc: ``[N_VALUE_CFG]`` value configuration.
+        conflicts: conflict points.
+        kp: kernel parameters (vehicle footprint).
+    """
+    if vc[V_METHOD] == VALUE_TEAM:
+        return np.full(slots.shape[0], team_reward(comps, wt))
+    return credits_kernel(comps, i_b, f_a, i_a, slots, pair_i, pair_j, pair_q, pair_kind,
+                          vc[V_LAMBDA], vc[V_W_COALITION], int(vc[V_METHOD]), vc[V_FLOOR],
+                          conflicts, kp[P_LEN], kp[P_WID])
+
+
+@njit(cache=True)
 def any_scored_active(ins: np.ndarray, wt: np.ndarray) -> bool:
     """Whether a slot with reward weight is still on the road."""
     for v in range(wt.shape[0]):  # noqa: SIM110 (numba compiles no generator in any())
@@ -156,8 +197,8 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
             seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
             conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
             ring_radius: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
-            wt: np.ndarray, gamma: float) -> float:
-    """Discounted return of ``n_steps`` steps with every CAV on the default (IDM) policy.
+            wt: np.ndarray, gamma: float, slots: np.ndarray, vc: np.ndarray) -> np.ndarray:
+    """Discounted ``[A]`` values of ``n_steps`` steps, every CAV on the default (IDM) policy.
 
     The CAVs of the rollout's copy of the world are flagged as HDVs with zero noise, so
     ``step_kernel`` drives them with its own noise-free driver model (the only differences
@@ -184,9 +225,11 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
         v_des: desired speed [m/s].
         wt: ``[V]`` reward weight per slot.
         gamma: discount per step.
+        slots: ``[A]`` vehicle slots of the planned agents.
+        vc: ``[N_VALUE_CFG]`` value configuration (:func:`step_values`).
 
     Returns:
-        ``sum_m gamma^m r_m`` over the simulated steps [-].
+        ``[A]``: ``sum_m gamma^m r_m`` of each agent over the simulated steps [-].
     """
     f = fs.copy()
     i = ins.copy()
@@ -196,11 +239,11 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
         if i[I_IS_CAV, v] == 1:
             i[I_IS_CAV, v] = 0
             draws[:, :, v] = 0.0
-    seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp, w, wt = \
-        borrow((seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp,
-                w, wt))
+    seg, merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp, w, wt, \
+        slots, vc = borrow((seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
+                            ring_radius, kp, w, wt, slots, vc))
     return _rollout_steps(f, i, t, n_steps, draws, seg, merge_theta, diverge_theta, conflicts,
-                          drivable, fillets, ring_radius, kp, w, v_des, wt, gamma,
+                          drivable, fillets, ring_radius, kp, w, v_des, wt, gamma, slots, vc,
                           np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
                           np.ones(n_v, dtype=np.bool_), np.zeros(0, dtype=np.int64),
                           np.zeros(0), np.zeros(n_v), np.empty_like(f), np.empty_like(i),
@@ -212,10 +255,10 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
                    seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
                    conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
                    ring_radius: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
-                   wt: np.ndarray, gamma: float, idle: np.ndarray, no_lc: np.ndarray,
-                   keep: np.ndarray, no_pairs_i: np.ndarray, no_pairs_q: np.ndarray,
-                   no_c2b: np.ndarray, f_b: np.ndarray, i_b: np.ndarray,
-                   buffers: tuple) -> float:
+                   wt: np.ndarray, gamma: float, slots: np.ndarray, vc: np.ndarray,
+                   idle: np.ndarray, no_lc: np.ndarray, keep: np.ndarray,
+                   no_pairs_i: np.ndarray, no_pairs_q: np.ndarray, no_c2b: np.ndarray,
+                   f_b: np.ndarray, i_b: np.ndarray, buffers: tuple) -> np.ndarray:
     """The steps of :func:`rollout` on its copy ``(f, i)`` of the world and noise ``draws``.
 
     ``idle``, ``no_lc``, ``keep``: zero commands; ``no_pairs_*``, ``no_c2b``: the empty
@@ -227,7 +270,7 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
         (f, i, draws, idle, no_lc, keep, no_pairs_i, no_pairs_q, no_c2b, f_b, i_b))
     buffers = borrow(buffers)
     dt = kp[P_DT]
-    total = 0.0
+    total = np.zeros(slots.shape[0])
     disc = 1.0
     for m in range(n_steps):
         if not any_scored_active(i, wt):
@@ -238,7 +281,8 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
                          fillets, ring_radius, kp, idle, idle, no_lc, keep, draws[m], buffers)
         comps = components_kernel(f_b, i_b, f, i, no_pairs_i, no_pairs_i, no_pairs_q,
                                   no_pairs_i, no_c2b, w, v_des, dt)
-        total += disc * team_reward(comps, wt)
+        total += disc * step_values(comps, i_b, f, i, slots, no_pairs_i, no_pairs_i,
+                                    no_pairs_q, no_pairs_i, wt, vc, conflicts, kp)
         disc *= gamma
         t += dt
     return total

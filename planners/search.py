@@ -2,10 +2,11 @@
 
 One iteration (:func:`iterate`):
 
-1. Selection from the root by UCB1 over the admissible children (``SAFE``, not ``DEAD``),
-   ``Q`` normalised by the range of returns seen: ``Q~ + e_exp sqrt(ln N_parent / N_child)``.
-   A node is expanded instead when it still has candidates and fewer children than
-   progressive widening allows (``ceil(c_pw (N + 1)^alpha_pw)``), or no admissible child.
+1. Selection from the root by UCB1 over the admissible children (``SAFE`` or ``FORCED``),
+   ``Q`` (the node's agent's mean return) normalised by the range of returns seen:
+   ``Q~ + e_exp sqrt(ln N_parent / N_child)``. A node is expanded instead when it still has
+   candidates and fewer children than progressive widening allows (``ceil(c_pw (N +
+   1)^alpha_pw)``), or no admissible child.
 2. Expansion (:func:`expand`) of the next candidate action of the node's agent, in prior
    order (the default IDM action first, then the nearest accelerations, lane changes last):
    one ``step_kernel`` step from the node's base state with the actions already fixed in
@@ -15,21 +16,24 @@ One iteration (:func:`iterate`):
    ``Q_cc <= Q_th_cc``, ``Q_ch <= Q_th_ch`` and ``d_c2b > c2b_min``, and the step does not
    take it past a yield point whose gap the simulator's gap acceptance refuses (a project
    rule: the paper's thresholds alone let a CAV force its way into the ring, since the
-   nominal HDVs brake for a committed vehicle; see ``planners.rollout.yield_refusals``);
-   unsafe children are
-   pruned: never selected and never backed up. A node all of whose candidates are expanded
-   and pruned is ``DEAD`` (pruned too), and so on up the path: the search avoids states from
-   which every continuation is unsafe within the horizon. A dead root stops the search.
+   nominal HDVs brake for a committed vehicle; see ``planners.rollout.yield_refusals``).
+   An unsafe child is pruned for its agent: never selected, never backed up, and the
+   iteration goes on at the same node. When every candidate of a node is unsafe, its agent
+   has no safe action there: its least risky one is ``FORCED`` (admissible) and the search
+   goes on below it for the other agents (:func:`force_in_search`); the agent's own choice
+   one look-ahead step earlier on the path is flagged ``DOOMED``. Pruning never crosses from
+   one agent to another: a doomed agent does not prune the others' actions.
 3. Rollout from the new state to the horizon ``d_max`` steps with every CAV on the default
    policy and the HDVs sampled from the simulator's noise model (``planners.rollout``).
-4. Backup of the discounted return along the path; the return at a node of look-ahead step
-   ``tau`` is ``r_tau + gamma * G_(tau + 1)``.
+4. Backup of the discounted returns along the path, one per agent (``[A]``: each agent's
+   credit, ``planners.rollout.step_values``); a node adds its own agent's return. The return
+   at a node of look-ahead step ``tau`` is ``r_tau + gamma * G_(tau + 1)``.
 
 The decision (:func:`decide`) walks the first ``A`` levels: each agent takes its most
-visited admissible child (ties by higher ``Q``, then expansion order), else its most visited
-safe child whose continuations are all pruned (safe now, not later), else, with all its
-candidates expanded, the first safe one, else the least risky one (``FORCED``): "if every
-action is unsafe, the least risky one", never no action. Risk is then judged over the
+visited admissible child that is not ``DOOMED`` (ties by higher ``Q``, then expansion
+order), else its most visited admissible one, else, with all its candidates expanded, the
+first safe one, else the least risky one (``FORCED``): "if every action is unsafe, the
+least risky one", never no action. In the first look-ahead step risk is judged over the
 horizon (:func:`held_risk`): the one-step risk of a close pair favours matching the other
 vehicle's speed, which would make a CAV accelerate into a merge it should yield at.
 """
@@ -47,24 +51,23 @@ from planners.rollout import (
     nominal_step,
     rollout,
     state_rules,
-    team_reward,
+    step_values,
 )
 from planners.tree import (
-    DEAD,
+    DOOMED,
     FORCED,
     N_ACTIONS,
     SAFE,
     T_ACTION,
     T_BASE,
     T_FLAGS,
+    T_GIVEN_UP,
     T_LEVEL,
     T_N_CAND,
     T_N_CHILDREN,
     T_PARENT,
-    T_REWARD,
     T_RISK,
     T_VALUE,
-    T_VALUE0,
     T_VISITS,
     TERMINAL,
 )
@@ -133,14 +136,18 @@ def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
     the yield point, before the merge or the crossing), are accelerations above the default
     one: the gap the CAV committed to was judged with the driver model's acceleration, and
     the default keeps its headway to the other stream there (a project rule: without it the
-    search closes that headway below the 1 s PET threshold).
+    search closes that headway below the 1 s PET threshold). An agent no longer on the road
+    has one candidate (keep speed and lane).
 
     Returns:
         How many candidates were written to ``out`` (``[15]``).
     """
+    own = default[base, agent_slot]
+    if si[base][I_STATUS, agent_slot] != ACTIVE:
+        out[0] = own if own >= 0 else N_ACCEL + N_ACCEL // 2
+        return 1
     slots = np.array([agent_slot], dtype=np.int64)
     mask = lane_change_mask(sf[base], si[base], slots, ring_radius, kp, N_ACCEL)[0]
-    own = default[base, agent_slot]
     stage = si[base][I_STAGE, agent_slot]
     if own >= 0 and stage in (ENTRY_ARC, EXIT_ARC):
         for a in range(N_ACTIONS):
@@ -150,11 +157,21 @@ def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
 
 
 @njit(cache=True)
-def set_candidates(node: int, agent_slot: int, base: int, ints: np.ndarray, cand: np.ndarray,
-                   sf: np.ndarray, si: np.ndarray, default: np.ndarray,
+def set_candidates(node: int, agent: int, slots: np.ndarray, base: int, ints: np.ndarray,
+                   cand: np.ndarray, sf: np.ndarray, si: np.ndarray, default: np.ndarray,
                    ring_radius: np.ndarray, kp: np.ndarray) -> None:
-    """Candidate actions of ``agent_slot`` for the children of ``node`` (state of ``base``)."""
-    ints[T_N_CAND, node] = candidate_count(agent_slot, base, sf, si, default, ring_radius, kp,
+    """Candidate actions of planned agent ``agent`` for the children of ``node``.
+
+    In the state of node ``base``; an agent given up on the path (``T_GIVEN_UP``) has one, its
+    default action.
+    """
+    slot = slots[agent]
+    if (ints[T_GIVEN_UP, node] >> agent) & 1:
+        own = default[base, slot]
+        cand[node, 0] = own if own >= 0 else N_ACCEL + N_ACCEL // 2
+        ints[T_N_CAND, node] = 1
+        return
+    ints[T_N_CAND, node] = candidate_count(slot, base, sf, si, default, ring_radius, kp,
                                            cand[node])
 
 
@@ -172,32 +189,36 @@ def init_root(ints: np.ndarray, floats: np.ndarray, cand: np.ndarray, sf: np.nda
     ints[T_BASE, 0] = 0
     ints[T_N_CHILDREN, 0] = 0
     ints[T_FLAGS, 0] = SAFE
+    ints[T_GIVEN_UP, 0] = 0
     floats[:, 0] = 0.0
     state_rules(sf[0], si[0], seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
                 ring_radius, kp, levels, default[0], refused[0])
-    set_candidates(0, slots[0], 0, ints, cand, sf, si, default, ring_radius, kp)
+    set_candidates(0, 0, slots, 0, ints, cand, sf, si, default, ring_radius, kp)
     counts[:] = 0
     counts[K_NODES] = 1
 
 
 @njit(cache=True)
-def step_reward(f_before: np.ndarray, i_before: np.ndarray, fs: np.ndarray, ins: np.ndarray,
-                t: float, seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
-                conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
-                ring_radius: np.ndarray, kp: np.ndarray, sp: np.ndarray, horizon: int,
-                w: np.ndarray, v_des: float, wt: np.ndarray) -> tuple:
-    """Assessment of the state after a step and the step's team reward.
+def step_value(f_before: np.ndarray, i_before: np.ndarray, fs: np.ndarray, ins: np.ndarray,
+               t: float, seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
+               conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+               ring_radius: np.ndarray, kp: np.ndarray, sp: np.ndarray, horizon: int,
+               w: np.ndarray, v_des: float, slots: np.ndarray, wt: np.ndarray,
+               vc: np.ndarray) -> tuple:
+    """Assessment of the state after a step and the step's value to each planned agent.
 
     Returns:
-        ``(reward, pair_index, pair_values, vehicle_values)``: ``team_reward`` of the
-        paper's components with the pair risks and C2B penalty of ``assess_kernel`` on
+        ``(values [A], pair_index, pair_values, vehicle_values)``: ``rollout.step_values``
+        of the paper's components with the pair risks and C2B penalty of ``assess_kernel`` on
         ``fs``, ``ins`` (time ``t``), and that assessment's arrays.
     """
     idx, out, veh, _ = assess_kernel(fs, ins, t, seg, merge_theta, diverge_theta, conflicts,
                                      drivable, fillets, ring_radius, kp, sp, horizon)
     comps = components_kernel(f_before, i_before, fs, ins, idx[0], idx[1], out[ROW_Q], idx[2],
                               veh[1], w, v_des, kp[P_DT])
-    return team_reward(comps, wt), idx, out, veh
+    values = step_values(comps, i_before, fs, ins, slots, idx[0], idx[1], out[ROW_Q], idx[2],
+                         wt, vc, conflicts, kp)
+    return values, idx, out, veh
 
 
 @njit(cache=True)
@@ -232,19 +253,20 @@ def agent_risk(slot: int, idx: np.ndarray, out: np.ndarray, veh: np.ndarray, sp:
 
 @njit(cache=True)
 def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarray,
-           children: np.ndarray, cand: np.ndarray, sf: np.ndarray, si: np.ndarray,
-           st: np.ndarray, default: np.ndarray, refused: np.ndarray, counts: np.ndarray,
-           seg: np.ndarray,
+           children: np.ndarray, cand: np.ndarray, reward: np.ndarray, value0: np.ndarray,
+           sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
+           refused: np.ndarray, counts: np.ndarray, seg: np.ndarray,
            merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
            drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
            kp_nominal: np.ndarray, kp_rollout: np.ndarray, sp: np.ndarray, horizon: int,
            w: np.ndarray, levels: np.ndarray, slots: np.ndarray, wt: np.ndarray,
-           cfg: np.ndarray, noise: np.ndarray) -> int:
+           cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray) -> int:
     """Expand the next candidate of node ``x``; return the child's id (module docstring).
 
     ``path_actions[:k]`` are the actions fixed for agents ``0 .. k-1`` in the node's step
-    (``k`` the node's agent). The child is evaluated (its ``T_VALUE0``) with a rollout only
-    when it is safe.
+    (``k`` the node's agent). The child is evaluated (its ``value0``) with a rollout only
+    when it is safe. An agent no longer on the road at the node's state is not validated,
+    nor one given up on the path (its child is ``FORCED``).
     """
     n_agents = slots.shape[0]
     lvl = ints[T_LEVEL, x]
@@ -262,6 +284,8 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
     ints[T_ACTION, c] = action
     ints[T_N_CHILDREN, c] = 0
     ints[T_N_CAND, c] = 0
+    given_up = (ints[T_GIVEN_UP, x] >> k) & 1 == 1
+    ints[T_GIVEN_UP, c] = ints[T_GIVEN_UP, x]
     floats[:, c] = 0.0
 
     f = sf[c]
@@ -274,15 +298,20 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
                  merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius,
                  kp_nominal, levels)
     st[c] = t0 + dt
-    reward, idx, out, veh = step_reward(sf[base], si[base], f, i, t0 + dt, seg, merge_theta,
-                                        diverge_theta, conflicts, drivable, fillets,
-                                        ring_radius, kp_nominal, sp, horizon, w, cfg[C_V_DES],
-                                        wt)
-    forced_entry = refused[base, slots[k]] == 1 and i[I_COMMITTED, slots[k]] == 1
-    safe, risk = agent_risk(slots[k], idx, out, veh, sp, i[I_STATUS, slots[k]], forced_entry)
-    floats[T_REWARD, c] = reward
+    values, idx, out, veh = step_value(sf[base], si[base], f, i, t0 + dt, seg, merge_theta,
+                                       diverge_theta, conflicts, drivable, fillets,
+                                       ring_radius, kp_nominal, sp, horizon, w, cfg[C_V_DES],
+                                       slots, wt, vc)
+    if si[base][I_STATUS, slots[k]] == ACTIVE and not given_up:
+        forced_entry = refused[base, slots[k]] == 1 and i[I_COMMITTED, slots[k]] == 1
+        safe, risk = agent_risk(slots[k], idx, out, veh, sp, i[I_STATUS, slots[k]],
+                                forced_entry)
+    else:
+        safe, risk = True, 0.0
+    reward[c] = values
+    value0[c] = values
     floats[T_RISK, c] = risk
-    flags = SAFE if safe else 0
+    flags = FORCED if given_up else SAFE if safe else 0
     closes_step = k == n_agents - 1
     if closes_step:
         ints[T_BASE, c] = c
@@ -293,42 +322,54 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
     else:
         ints[T_BASE, c] = base
     ints[T_FLAGS, c] = flags
-    floats[T_VALUE0, c] = reward
-    if not safe:
+    if (flags & (SAFE | FORCED)) == 0:
         counts[K_UNSAFE] += 1
         return c
-    evaluate(c, ints, floats, sf, si, st, seg, merge_theta, diverge_theta, conflicts, drivable,
-             fillets, ring_radius, kp_rollout, w, wt, cfg, noise)
-    if ints[T_LEVEL, c] < cfg[C_D_MAX] * n_agents and (flags & TERMINAL) == 0:
-        next_agent = slots[(k + 1) % n_agents]
-        set_candidates(c, next_agent, ints[T_BASE, c], ints, cand, sf, si, default,
-                       ring_radius, kp_nominal)
+    grow(c, ints, cand, reward, value0, sf, si, st, default, seg, merge_theta, diverge_theta,
+         conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout, w, slots, wt, cfg,
+         vc, noise)
     return c
 
 
 @njit(cache=True)
-def evaluate(c: int, ints: np.ndarray, floats: np.ndarray, sf: np.ndarray, si: np.ndarray,
-             st: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+def grow(c: int, ints: np.ndarray, cand: np.ndarray, reward: np.ndarray, value0: np.ndarray,
+         sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray, seg: np.ndarray,
+         merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+         drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+         kp_nominal: np.ndarray, kp_rollout: np.ndarray, w: np.ndarray, slots: np.ndarray,
+         wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray) -> None:
+    """Make an admissible new node ``c`` searchable: its rollout value and its candidates."""
+    evaluate(c, ints, reward, value0, sf, si, st, seg, merge_theta, diverge_theta, conflicts,
+             drivable, fillets, ring_radius, kp_rollout, w, slots, wt, cfg, vc, noise)
+    n_agents = slots.shape[0]
+    if ints[T_LEVEL, c] < cfg[C_D_MAX] * n_agents and (ints[T_FLAGS, c] & TERMINAL) == 0:
+        set_candidates(c, ints[T_LEVEL, c] % n_agents, slots, ints[T_BASE, c], ints, cand, sf,
+                       si, default, ring_radius, kp_nominal)
+
+
+@njit(cache=True)
+def evaluate(c: int, ints: np.ndarray, reward: np.ndarray, value0: np.ndarray, sf: np.ndarray,
+             si: np.ndarray, st: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
              diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
              fillets: np.ndarray, ring_radius: np.ndarray, kp_rollout: np.ndarray,
-             w: np.ndarray, wt: np.ndarray, cfg: np.ndarray, noise: np.ndarray) -> None:
-    """``T_VALUE0`` of node ``c``: its step reward plus the discounted rollout to ``d_max``."""
-    value = floats[T_REWARD, c]
+             w: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
+             vc: np.ndarray, noise: np.ndarray) -> None:
+    """``value0[c]``: the node's step values plus the discounted rollout to ``d_max``."""
+    value0[c] = reward[c]
     if (ints[T_FLAGS, c] & TERMINAL) == 0:
         steps_done = math.floor((st[c] - st[0]) / kp_rollout[P_DT] + 0.5)
         n_roll = int(cfg[C_D_MAX]) - steps_done
         if n_roll > 0:
-            value += cfg[C_GAMMA] * rollout(sf[c], si[c], st[c], n_roll, noise, seg,
-                                            merge_theta, diverge_theta, conflicts, drivable,
-                                            fillets, ring_radius, kp_rollout, w, cfg[C_V_DES],
-                                            wt, cfg[C_GAMMA])
-    floats[T_VALUE0, c] = value
+            value0[c] += cfg[C_GAMMA] * rollout(sf[c], si[c], st[c], n_roll, noise, seg,
+                                                merge_theta, diverge_theta, conflicts,
+                                                drivable, fillets, ring_radius, kp_rollout, w,
+                                                cfg[C_V_DES], wt, cfg[C_GAMMA], slots, vc)
 
 
 @njit(cache=True)
 def admissible(flags: int) -> bool:
-    """Whether a node may be selected: safe and not dead."""
-    return (flags & (SAFE | DEAD)) == SAFE
+    """Whether a node may be selected: safe, or its agent's forced least risky action."""
+    return (flags & (SAFE | FORCED)) != 0
 
 
 @njit(cache=True)
@@ -357,18 +398,38 @@ def best_child(x: int, ints: np.ndarray, floats: np.ndarray, children: np.ndarra
 
 
 @njit(cache=True)
-def prune_dead_ends(x: int, ints: np.ndarray, floats: np.ndarray, children: np.ndarray,
-                    qbounds: np.ndarray) -> None:
-    """Flag ``x``, then its ancestors, ``DEAD`` while they have no admissible child left.
+def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarray,
+                    children: np.ndarray, cand: np.ndarray, reward: np.ndarray,
+                    value0: np.ndarray, sf: np.ndarray, si: np.ndarray, st: np.ndarray,
+                    default: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+                    diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
+                    fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
+                    kp_rollout: np.ndarray, w: np.ndarray, slots: np.ndarray, wt: np.ndarray,
+                    cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray) -> int:
+    """The agent of ``x`` has no safe action: force its least risky one; return that child.
 
-    A node is dead when all its candidates are expanded and none is admissible.
+    Every candidate of ``x`` is expanded and unsafe. The one-step risk ``T_RISK`` ranks them,
+    with the tolerance towards the default action of :func:`least_risky` (the decision
+    re-ranks the first look-ahead step's by :func:`held_risk`). The forced child is
+    evaluated and searched on for the other agents; below it the agent is given up
+    (``T_GIVEN_UP``: its default action, not validated again), and its own choice one
+    look-ahead step earlier on ``path`` is flagged ``DOOMED`` (it led here).
     """
-    while x >= 0:
-        if ints[T_N_CHILDREN, x] < ints[T_N_CAND, x] or \
-                best_child(x, ints, floats, children, qbounds, 0.0) >= 0:
-            return
-        ints[T_FLAGS, x] |= DEAD
-        x = ints[T_PARENT, x]
+    n_agents = slots.shape[0]
+    lvl = ints[T_LEVEL, x]
+    n = ints[T_N_CHILDREN, x]
+    risks = np.empty(n)
+    for m in range(n):
+        risks[m] = floats[T_RISK, children[x, m]]
+    c = children[x, least_risky(risks)]  # children are in prior order
+    ints[T_FLAGS, c] |= FORCED
+    ints[T_GIVEN_UP, c] |= 1 << (lvl % n_agents)
+    if lvl >= n_agents:
+        ints[T_FLAGS, path[lvl - n_agents + 1]] |= DOOMED
+    grow(c, ints, cand, reward, value0, sf, si, st, default, seg, merge_theta, diverge_theta,
+         conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout, w, slots, wt, cfg,
+         vc, noise)
+    return c
 
 
 @njit(cache=True)
@@ -473,107 +534,131 @@ def widening_limit(visits: float, c_pw: float, alpha_pw: float) -> int:
 
 
 @njit(cache=True)
-def backup(path: np.ndarray, n_path: int, value: float, ints: np.ndarray, floats: np.ndarray,
-           counts: np.ndarray, qbounds: np.ndarray, n_agents: int, gamma: float) -> None:
-    """Add the return ``value`` of the last path node to every node of the path."""
-    g = value
+def backup(path: np.ndarray, n_path: int, value: np.ndarray, ints: np.ndarray,
+           floats: np.ndarray, reward: np.ndarray, counts: np.ndarray, qbounds: np.ndarray,
+           n_agents: int, gamma: float) -> None:
+    """Add the returns ``value [A]`` of the last path node along the path.
+
+    Each node gets the return of its own agent; the root counts the visit only.
+    """
+    g = value.copy()
     for m in range(n_path - 1, -1, -1):
         node = path[m]
         floats[T_VISITS, node] += 1.0
-        floats[T_VALUE, node] += g
         if node != 0:
+            agent = (ints[T_LEVEL, node] - 1) % n_agents
+            floats[T_VALUE, node] += g[agent]
             q = floats[T_VALUE, node] / floats[T_VISITS, node]
             qbounds[0] = min(qbounds[0], q)
             qbounds[1] = max(qbounds[1], q)
         if m > 0 and (ints[T_LEVEL, node] - 1) % n_agents == 0:
-            g = floats[T_REWARD, path[m - 1]] + gamma * g
+            g = reward[path[m - 1]] + gamma * g
     counts[K_ITERATIONS] += 1
 
 
 @njit(cache=True)
 def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.ndarray,
-            sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
-            refused: np.ndarray, counts: np.ndarray, qbounds: np.ndarray, seg: np.ndarray,
-            merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
-            drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
-            kp_nominal: np.ndarray, kp_rollout: np.ndarray, sp: np.ndarray, horizon: int,
-            w: np.ndarray, levels: np.ndarray, slots: np.ndarray, wt: np.ndarray,
-            cfg: np.ndarray, noise: np.ndarray) -> None:
-    """Run ``noise.shape[0]`` iterations (``noise[it]``: ``[d_max, 2, V]`` HDV draws)."""
+            reward: np.ndarray, value0: np.ndarray, sf: np.ndarray, si: np.ndarray,
+            st: np.ndarray, default: np.ndarray, refused: np.ndarray, counts: np.ndarray,
+            qbounds: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+            diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
+            fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
+            kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
+            levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
+            vc: np.ndarray, noise: np.ndarray) -> None:
+    """Run ``noise.shape[0]`` iterations (``noise[it]``: ``[d_max, 2, V]`` HDV draws).
+
+    An unsafe expansion does not end the iteration: the selection goes on at the same node
+    (the next candidate, or an admissible child), and an agent all of whose candidates turn
+    out unsafe is forced (:func:`force_in_search`). An iteration ends without a backup only
+    when the tree is full.
+    """
     n_agents = slots.shape[0]
     max_level = int(cfg[C_D_MAX]) * n_agents
     capacity = ints.shape[1]
     path = np.empty(max_level + 1, dtype=np.int64)
     path_actions = np.empty(n_agents, dtype=np.int64)
     for it in range(noise.shape[0]):
-        if counts[K_NODES] >= capacity or (ints[T_FLAGS, 0] & DEAD) != 0:
+        if counts[K_NODES] >= capacity:
             break
         x = 0
         path[0] = 0
         n_path = 1
-        value = 0.0
-        backed = True
+        leaf = -1
         while True:
             lvl = ints[T_LEVEL, x]
             if (ints[T_FLAGS, x] & TERMINAL) != 0 or lvl >= max_level:
-                value = floats[T_VALUE0, x]
+                leaf = x
                 break
             nc = ints[T_N_CHILDREN, x]
             c = best_child(x, ints, floats, children, qbounds, cfg[C_E_EXP])
             can_expand = nc < ints[T_N_CAND, x] and counts[K_NODES] < capacity
             if can_expand and (c < 0 or nc < widening_limit(floats[T_VISITS, x], cfg[C_C_PW],
                                                              cfg[C_ALPHA_PW])):
-                c = expand(x, path_actions, ints, floats, children, cand, sf, si, st, default,
-                           refused, counts, seg, merge_theta, diverge_theta, conflicts, drivable,
-                           fillets, ring_radius, kp_nominal, kp_rollout, sp, horizon, w,
-                           levels, slots, wt, cfg, noise[it])
-                if (ints[T_FLAGS, c] & SAFE) == 0:
-                    prune_dead_ends(x, ints, floats, children, qbounds)
-                    backed = False
-                    break
+                c = expand(x, path_actions, ints, floats, children, cand, reward, value0, sf,
+                           si, st, default, refused, counts, seg, merge_theta, diverge_theta,
+                           conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout,
+                           sp, horizon, w, levels, slots, wt, cfg, vc, noise[it])
+                if not admissible(ints[T_FLAGS, c]):
+                    if ints[T_N_CHILDREN, x] < ints[T_N_CAND, x] or \
+                            best_child(x, ints, floats, children, qbounds, 0.0) >= 0:
+                        continue
+                    c = force_in_search(x, path, ints, floats, children, cand, reward, value0,
+                                        sf, si, st, default, seg, merge_theta, diverge_theta,
+                                        conflicts, drivable, fillets, ring_radius, kp_nominal,
+                                        kp_rollout, w, slots, wt, cfg, vc, noise[it])
                 path[n_path] = c
                 n_path += 1
-                value = floats[T_VALUE0, c]
+                leaf = c
                 break
             if c < 0:
-                prune_dead_ends(x, ints, floats, children, qbounds)
-                backed = False
-                break
+                break  # the tree is full before this node's agent found an action
             path_actions[lvl % n_agents] = ints[T_ACTION, c]
             path[n_path] = c
             n_path += 1
             x = c
-        if backed:
-            backup(path, n_path, value, ints, floats, counts, qbounds, n_agents, cfg[C_GAMMA])
+        if leaf >= 0:
+            backup(path, n_path, value0[leaf], ints, floats, reward, counts, qbounds,
+                   n_agents, cfg[C_GAMMA])
 
 
 @njit(cache=True)
 def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.ndarray,
-           sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
-           refused: np.ndarray, counts: np.ndarray, qbounds: np.ndarray, seg: np.ndarray,
-           merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
-           drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
-           kp_nominal: np.ndarray, kp_rollout: np.ndarray, sp: np.ndarray, horizon: int,
-           w: np.ndarray, levels: np.ndarray, slots: np.ndarray, wt: np.ndarray,
-           cfg: np.ndarray, noise: np.ndarray) -> np.ndarray:
-    """``[A]`` chosen actions and, row 1, whether each was safe (1) or forced (0)."""
+           reward: np.ndarray, value0: np.ndarray, sf: np.ndarray, si: np.ndarray,
+           st: np.ndarray, default: np.ndarray, refused: np.ndarray, counts: np.ndarray,
+           qbounds: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+           diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
+           fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
+           kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
+           levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
+           vc: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """``[A]`` chosen actions and, row 1, whether each was safe (1) or forced (0).
+
+    Agent by agent down the first look-ahead step: the most visited admissible child that
+    is not ``DOOMED``, else the most visited admissible one; if that is not safe (the agent
+    has no safe action), or the search did not reach the node, its remaining candidates are
+    expanded in prior order until one is safe, else the least risky over the horizon
+    (:func:`force_least_risky`).
+    """
     n_agents = slots.shape[0]
     out = np.zeros((2, n_agents), dtype=np.int64)
     path_actions = np.empty(n_agents, dtype=np.int64)
     x = 0
     for k in range(n_agents):
         if ints[T_N_CAND, x] == 0:
-            set_candidates(x, slots[k], ints[T_BASE, x], ints, cand, sf, si, default,
+            set_candidates(x, k, slots, ints[T_BASE, x], ints, cand, sf, si, default,
                            ring_radius, kp_nominal)
-        best = _most_visited(x, ints, floats, children, SAFE | DEAD, SAFE)
+        best = _most_visited(x, ints, floats, children, True)
         if best < 0:
-            best = _most_visited(x, ints, floats, children, SAFE, SAFE)
+            best = _most_visited(x, ints, floats, children, False)
+        if best >= 0 and (ints[T_FLAGS, best] & SAFE) == 0:
+            best = -1  # no safe action: re-ranked over the horizon below
         if best < 0:
             while ints[T_N_CHILDREN, x] < ints[T_N_CAND, x] and counts[K_NODES] < ints.shape[1]:
-                c = expand(x, path_actions, ints, floats, children, cand, sf, si, st, default,
-                           refused, counts, seg, merge_theta, diverge_theta, conflicts, drivable,
-                           fillets, ring_radius, kp_nominal, kp_rollout, sp, horizon, w,
-                           levels, slots, wt, cfg, noise)
+                c = expand(x, path_actions, ints, floats, children, cand, reward, value0, sf,
+                           si, st, default, refused, counts, seg, merge_theta, diverge_theta,
+                           conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout,
+                           sp, horizon, w, levels, slots, wt, cfg, vc, noise)
                 if (ints[T_FLAGS, c] & SAFE) != 0:
                     best = c
                     break
@@ -591,15 +676,16 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
 
 @njit(cache=True)
 def _most_visited(x: int, ints: np.ndarray, floats: np.ndarray, children: np.ndarray,
-                  mask: int, want: int) -> int:
-    """Most visited child of ``x`` with ``flags & mask == want``; -1 if none.
+                  skip_doomed: bool) -> int:
+    """Most visited admissible child of ``x`` (not ``DOOMED`` if ``skip_doomed``); -1 if none.
 
     Ties go to the higher ``Q``, then to the earlier expanded.
     """
     best = -1
     for m in range(ints[T_N_CHILDREN, x]):
         c = children[x, m]
-        if (ints[T_FLAGS, c] & mask) != want:
+        flags = ints[T_FLAGS, c]
+        if not admissible(flags) or (skip_doomed and (flags & DOOMED) != 0):
             continue
         if best < 0:
             best = c

@@ -17,19 +17,25 @@ Rows of ``ints`` (``[N_INT_ROWS, M]`` int64):
   when it closes a joint action, else its parent's ``T_BASE``).
 - ``T_N_CHILDREN``: children expanded so far (in ``children[node, :n]``).
 - ``T_N_CAND``: candidate actions (in prior order in ``cand[node, :n]``).
-- ``T_FLAGS``: bits :data:`SAFE`, :data:`DEAD`, :data:`FORCED`, :data:`TERMINAL`.
+- ``T_FLAGS``: bits :data:`SAFE`, :data:`DOOMED`, :data:`FORCED`, :data:`TERMINAL`.
+- ``T_GIVEN_UP``: bitmask of the planned agents (bit ``k``: agent ``k``) forced on the path
+  from the root to the node, the node included; such an agent is not validated again below
+  (one candidate, its default action, ``FORCED``).
 
 Rows of ``floats`` (``[N_FLOAT_ROWS, M]`` float64):
 
 - ``T_VISITS``: visit count ``N``.
-- ``T_VALUE``: sum of the backed-up returns (``Q = T_VALUE / T_VISITS``).
-- ``T_REWARD``: reward of the step the node's action belongs to (with the actions not yet
-  chosen at their defaults; exact for a node that closes a joint action).
+- ``T_VALUE``: sum of the backed-up returns of the node's agent (the agent whose action
+  the node is; ``Q = T_VALUE / T_VISITS``).
 - ``T_RISK``: one-step risk score of the node's agent after the step (max ``Q / Q_th`` over
-  its pairs, plus the C2B and yield shortfalls), kept for inspection; when every action is
-  unsafe the fallback ranks them by their risk over the horizon instead
-  (``search.held_risk``).
-- ``T_VALUE0``: the return estimated at expansion (step reward + discounted rollout).
+  its pairs, plus the C2B and yield shortfalls); it ranks the actions of an agent left with
+  no safe one deeper in the tree, while in the first look-ahead step the fallback ranks them
+  by their risk over the horizon (``search.held_risk``).
+
+``reward [M, A]``: each planned agent's value of the step the node's action belongs to
+(with the actions not yet chosen at their defaults; exact for a node that closes a joint
+action); ``value0 [M, A]``: each agent's return estimated at expansion (step value +
+discounted rollout). See ``planners.rollout.step_values``.
 
 ``sf [M, N_FLOAT, V]`` / ``si [M, N_INT, V]`` / ``st [M]``: the world state after the node's
 step (the root's: the decision state); ``default [M, V]``: the default discrete action of
@@ -49,19 +55,20 @@ from roundabout_env.state import N_FLOAT, N_INT
 N_ACTIONS = 15
 """Discrete actions per agent (5 accelerations x 3 lane-change choices)."""
 
-T_PARENT, T_LEVEL, T_ACTION, T_BASE, T_N_CHILDREN, T_N_CAND, T_FLAGS = range(7)
-N_INT_ROWS = 7
-T_VISITS, T_VALUE, T_REWARD, T_RISK, T_VALUE0 = range(5)
-N_FLOAT_ROWS = 5
+T_PARENT, T_LEVEL, T_ACTION, T_BASE, T_N_CHILDREN, T_N_CAND, T_FLAGS, T_GIVEN_UP = range(8)
+N_INT_ROWS = 8
+T_VISITS, T_VALUE, T_RISK = range(3)
+N_FLOAT_ROWS = 3
 
 SAFE = 1
 """Flag: the node's action passed the safety validation."""
-DEAD = 2
-"""Flag: all the node's candidate actions are expanded and none is admissible, so every
-continuation is pruned; the node is pruned too (never selected again)."""
+DOOMED = 2
+"""Flag: below the node, on a path the search took, the node's agent was left with no safe
+action at its next choice (safe now, not later); the decision prefers other actions."""
 FORCED = 4
-"""Flag: chosen at the decision although unsafe, as the least risky action of its agent when
-every action is unsafe (the planner returns it rather than nothing)."""
+"""Flag: the least risky action of an agent none of whose actions is safe at the node's
+parent; admissible, so the search goes on for the other agents (and the planner returns an
+action rather than nothing)."""
 TERMINAL = 8
 """Flag: no planned agent is left on the road after the node's step."""
 
@@ -75,6 +82,8 @@ class Tree:
         floats: ``[N_FLOAT_ROWS, M]`` float64.
         children: ``[M, 15]`` int64 child ids in expansion order (-1 where none).
         cand: ``[M, 15]`` int64 candidate actions in prior order.
+        reward: ``[M, A]`` float64 step value of each planned agent.
+        value0: ``[M, A]`` float64 return of each agent estimated at expansion.
         sf: ``[M, N_FLOAT, V]`` float64 states.
         si: ``[M, N_INT, V]`` int64 states.
         st: ``[M]`` state times [s].
@@ -90,6 +99,8 @@ class Tree:
     floats: np.ndarray
     children: np.ndarray
     cand: np.ndarray
+    reward: np.ndarray
+    value0: np.ndarray
     sf: np.ndarray
     si: np.ndarray
     st: np.ndarray
@@ -99,7 +110,7 @@ class Tree:
     qbounds: np.ndarray
 
     @classmethod
-    def allocate(cls, capacity: int, n_vehicles: int) -> Tree:
+    def allocate(cls, capacity: int, n_vehicles: int, n_agents: int) -> Tree:
         """Empty tree with room for ``capacity`` nodes over ``n_vehicles`` slots."""
         if capacity < 1:
             raise ValueError(f"tree capacity must be >= 1, got {capacity}")
@@ -108,6 +119,8 @@ class Tree:
             floats=np.zeros((N_FLOAT_ROWS, capacity)),
             children=np.full((capacity, N_ACTIONS), -1, dtype=np.int64),
             cand=np.full((capacity, N_ACTIONS), -1, dtype=np.int64),
+            reward=np.zeros((capacity, n_agents)),
+            value0=np.zeros((capacity, n_agents)),
             sf=np.zeros((capacity, N_FLOAT, n_vehicles)),
             si=np.zeros((capacity, N_INT, n_vehicles), dtype=np.int64),
             st=np.zeros(capacity),
@@ -116,6 +129,11 @@ class Tree:
             counts=np.zeros(4, dtype=np.int64),
             qbounds=np.array([np.inf, -np.inf]),
         )
+
+    def clear(self) -> None:
+        """Empty the tree for a new search (node fields are written when a node is made)."""
+        self.counts[:] = 0
+        self.qbounds[:] = (np.inf, -np.inf)
 
     @property
     def n_nodes(self) -> int:

@@ -421,6 +421,10 @@ class SafetyConfig:
     plus margin: with 8 m the discs of an arm's four points covered most of the ring, and two
     cars side by side on the ring shared 3 or more zones at 61% of ring positions (14% with
     5 m), so ``alpha_z`` no longer singled out the conflict points."""
+    zone_factor: bool = True
+    """Apply the interaction-zone factor ``alpha_z`` (conflict discs and the ring area
+    ``Omega_int``); ``False``: ``alpha_z = 1`` (the paper's "Baseline", with the other factors
+    off, has ``d_safe = d_min``)."""
     w1_cc: float = 0.8
     """C2C weight of ``r_inst`` (``= q_th_cc``; see the class docstring) [-]."""
     w2_cc: float = 3.5

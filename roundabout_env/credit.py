@@ -41,6 +41,9 @@ import numpy as np
 from numba import njit
 
 CREDIT_METHODS = ("shapley", "equal", "distance_weighted")
+CREDIT_SHAPLEY, CREDIT_EQUAL, CREDIT_DISTANCE = range(3)
+CREDIT_CODES = {method: code for code, method in enumerate(CREDIT_METHODS)}
+"""Method name -> the code :func:`credit_kernel` takes."""
 MAX_EXACT_PLAYERS = 16
 """Largest player count enumerated exactly (``2^16`` coalitions, about 1 ms)."""
 
@@ -119,6 +122,46 @@ def pairwise_shapley(rewards: np.ndarray, interactions: np.ndarray) -> np.ndarra
         ``[N]`` float64 Shapley values.
     """
     return np.asarray(rewards, dtype=np.float64) + 0.5 * np.asarray(interactions).sum(axis=1)
+
+
+@njit(cache=True)
+def credit_kernel(rewards: np.ndarray, interactions: np.ndarray, method: int,
+                  distances: np.ndarray, distance_floor: float) -> np.ndarray:
+    """:func:`allocate` in numba for the look-ahead, the method given by its code.
+
+    Shapley in its closed form ``phi_i = R_i + 1/2 sum_j w_ij`` (exact for the pairwise game;
+    the tests check it against the enumeration of :func:`credit`).
+
+    Args:
+        rewards: ``[N]`` individual values ``R_i`` [-].
+        interactions: ``[N, N]`` symmetric pair terms, zero diagonal [-].
+        method: :data:`CREDIT_SHAPLEY`, :data:`CREDIT_EQUAL` or :data:`CREDIT_DISTANCE`.
+        distances: ``[N]`` distance of each player to the interaction [m] (read only by
+            ``CREDIT_DISTANCE``).
+        distance_floor: distances below this count as this [m].
+
+    Returns:
+        ``[N]`` float64 credits summing to ``v(N)``.
+    """
+    n = rewards.shape[0]
+    out = np.empty(n)
+    if n == 0:
+        return out
+    if method == CREDIT_SHAPLEY:
+        for i in range(n):
+            out[i] = rewards[i] + 0.5 * interactions[i].sum()
+        return out
+    total = rewards.sum() + 0.5 * interactions.sum()
+    if method == CREDIT_EQUAL:
+        out[:] = total / n
+        return out
+    inverse_sum = 0.0
+    for i in range(n):
+        out[i] = 1.0 / max(distances[i], distance_floor)
+        inverse_sum += out[i]
+    for i in range(n):
+        out[i] *= total / inverse_sum
+    return out
 
 
 def grand_coalition_value(rewards: np.ndarray, interactions: np.ndarray) -> float:

@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 
 from roundabout_env.config import PaperRewardConfig, Params
-from roundabout_env.credit import CREDIT_METHODS, allocate
+from roundabout_env.credit import CREDIT_DISTANCE, CREDIT_METHODS, allocate, credit_kernel
 from roundabout_env.geometry import CF_X, CF_Y, RING
 from roundabout_env.shapes import rect_distance
 from roundabout_env.state import (
@@ -603,6 +603,64 @@ def _slots_valid(slots: np.ndarray, i_b: np.ndarray) -> bool:
             return False
         seen[v] = True
     return True
+
+
+@njit(cache=True)
+def credits_kernel(comps: np.ndarray, i_b: np.ndarray, f_a: np.ndarray, i_a: np.ndarray,
+                   slots: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray,
+                   pair_q: np.ndarray, pair_kind: np.ndarray, lambda_cav: float,
+                   w_coalition: float, method: int, distance_floor: float,
+                   conflicts: np.ndarray, length: float, width: float) -> np.ndarray:
+    """Steps 2 and 3 of :func:`paper_rewards` in numba, for the planners' look-ahead.
+
+    The players are the slots of ``slots`` active at the start of the step (the others get
+    0); the method is a code of :data:`roundabout_env.credit.CREDIT_CODES`, Shapley in its
+    closed form (:func:`roundabout_env.credit.credit_kernel`).
+
+    Args:
+        comps: ``[N_COMPONENTS, V]`` components of the step (:func:`components_kernel`).
+        i_b: ``[I, V]`` int world array before the step.
+        f_a: ``[F, V]`` float world array after the step (distances).
+        i_a: ``[I, V]`` int world array after the step.
+        slots: ``[A]`` vehicle slots of the planned CAVs.
+        pair_i: see :func:`q_safety` (the assessment after the step).
+        pair_j: see :func:`q_safety`.
+        pair_q: see :func:`q_safety`.
+        pair_kind: see :func:`q_safety`.
+        lambda_cav: cooperation coefficient of the CAVs [-].
+        w_coalition: weight of a C2C pair's risk in the coalition game [-].
+        method: credit method code.
+        distance_floor: ``distance_weighted``'s floor [m].
+        conflicts: conflict points of the geometry.
+        length: vehicle length [m].
+        width: vehicle width [m].
+
+    Returns:
+        ``[A]`` float64 credits in the order of ``slots``.
+    """
+    n_a = slots.shape[0]
+    out = np.zeros(n_a)
+    players = np.empty(n_a, dtype=np.int64)
+    index = np.empty(n_a, dtype=np.int64)
+    n = 0
+    for a in range(n_a):
+        if i_b[I_STATUS, slots[a]] == ACTIVE:
+            players[n] = slots[a]
+            index[n] = a
+            n += 1
+    if n == 0:
+        return out
+    sl = players[:n]
+    rewards = _cooperative_kernel(np.ascontiguousarray(comps[:, sl]), np.full(n, lambda_cav))
+    interactions = _interaction_kernel(sl, i_b.shape[1], pair_i, pair_j, pair_q, pair_kind,
+                                       w_coalition)
+    distances = np.zeros(n)
+    if method == CREDIT_DISTANCE:
+        distances = _distance_kernel(f_a, i_a, sl, conflicts, length, width)
+    shares = credit_kernel(rewards, interactions, method, distances, distance_floor)
+    for m in range(n):
+        out[index[m]] = shares[m]
+    return out
 
 
 def paper_rewards(before: WorldState, after: WorldState, slots: np.ndarray, params: Params,

@@ -1,16 +1,29 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import place
 
 import planners
 import roundabout_env
-from planners.mcts import MctsConfig, MctsPlanner
-from planners.tree import FORCED, SAFE, T_ACTION, T_FLAGS, T_PARENT, T_VISITS
+from planners.mcts import FIXED_RISK_OVERRIDES, MctsConfig, MctsPlanner
+from planners.tree import (
+    FORCED,
+    SAFE,
+    T_ACTION,
+    T_FLAGS,
+    T_LEVEL,
+    T_PARENT,
+    T_VISITS,
+    TERMINAL,
+)
 from roundabout_env.actions import fill_controls
+from roundabout_env.config import apply_overrides
 from roundabout_env.dynamics import Controls, step
 from roundabout_env.env import Snapshot
 from roundabout_env.episode import run_episode
 from roundabout_env.geometry import ENTRY_LINE, RING, SEG_LEN, seg_id
+from roundabout_env.safety import assess
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
     ACTIVE,
@@ -131,17 +144,17 @@ def test_never_chooses_a_colliding_action_while_a_safe_one_exists(single):
         assert planner.act({}, snapshot_of(st, single))["cav_0"] not in colliding
 
 
-def _check_tree(tree):
+def _check_tree(tree, d_max=8):
+    max_level = d_max * tree.reward.shape[1]
     n = tree.n_nodes
     ints, floats = tree.ints, tree.floats
     for node in range(n):
         kids = tree.node_children(node)
         flags = int(ints[T_FLAGS, node])
-        if node and not flags & SAFE:
-            # Pruned: never selected, so never visited; expanded only by the decision walk
-            # through the least risky action when every action is unsafe.
+        if node and not flags & (SAFE | FORCED):
+            # Pruned for its agent: never selected, so never visited, never expanded.
             assert floats[T_VISITS, node] == 0
-            assert kids.size == 0 or flags & FORCED
+            assert kids.size == 0
             continue
         total = floats[T_VISITS, kids].sum() if kids.size else 0.0
         n_node = floats[T_VISITS, node]
@@ -149,6 +162,8 @@ def _check_tree(tree):
             assert n_node == total == tree.counts[3]  # every backed-up iteration
         elif n_node == 0:
             assert total == 0  # expanded by the decision walk, after the search
+        elif flags & TERMINAL or ints[T_LEVEL, node] >= max_level:
+            assert kids.size == 0  # a leaf of the horizon, revisited without expansion
         else:
             assert n_node == total + 1.0  # its own expansion, then one per pass
         for c in kids:
@@ -244,3 +259,41 @@ def test_case2_episode_reaches_the_exits_without_collision():
     m = result.metrics
     assert m["collisions"]["total"] == 0
     assert m["cav_exit_share"] == 1.0
+
+
+def test_baseline_safe_distance_is_d_min():
+    """The paper's Baseline (``risk_model="fixed"``): ``d_safe = d_min`` for every pair."""
+    params = make_params("case2")
+    base = apply_overrides(params, dict(FIXED_RISK_OVERRIDES))
+    st = WorldState.empty(4)
+    # two CAVs following on the outer ring lane at equal speed, one beside them on the inner
+    # lane, an HDV slower behind: every factor of the adaptive d_safe is > 1 for some pair
+    place(st, 0, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=10.0, speed=6.0,
+          is_cav=True, agent=0)
+    place(st, 1, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=17.0, speed=6.0,
+          is_cav=True, agent=1)
+    place(st, 2, params, stage=RING, arm_in=0, arm_out=3, lane=0, s=12.0, speed=4.0,
+          is_cav=True, agent=2)
+    place(st, 3, params, stage=RING, arm_in=3, arm_out=1, lane=1, s=2.0, speed=3.0,
+          is_cav=False)
+    fixed = assess(st, base)
+    assert fixed.d_safe.size >= 3
+    np.testing.assert_array_equal(fixed.d_safe, base.safety.d_min)
+    np.testing.assert_array_equal(fixed.r_temp, 0.0)
+    adaptive = assess(st, params)
+    assert adaptive.d_safe.min() > params.safety.d_min  # the ring area alone doubles it
+
+
+def test_credit_methods_are_three_different_planners():
+    """The search value is each agent's credit by ``credit_method``: the ablation-reward
+    cells plan differently (here on the first state of a Case 2 episode, same search seed)."""
+    env = roundabout_env.parallel_env("case2")
+    obs, _ = env.reset(seed=0)
+    snap = env.snapshot()
+    decisions = {}
+    for method in ("shapley", "equal", "distance_weighted"):
+        params = apply_overrides(snap.params, {"credit_method": method})
+        planner = planners.make("mcts-d8")
+        planner.reset(0)
+        decisions[method] = planner.act(obs, dataclasses.replace(snap, params=params))
+    assert len({tuple(sorted(d.items())) for d in decisions.values()}) == 3

@@ -8,8 +8,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from roundabout_env.credit import (
+    CREDIT_CODES,
+    CREDIT_METHODS,
     MAX_EXACT_PLAYERS,
     credit,
+    credit_kernel,
     grand_coalition_value,
     pairwise_game_values,
     pairwise_shapley,
@@ -25,9 +28,11 @@ from roundabout_env.rewards import (
     PAIR_C2C,
     PAIR_C2H,
     PaperRewardConfig,
+    components_kernel,
     conflict_distances,
     cooperation_coefficients,
     cooperative_rewards,
+    credits_kernel,
     interaction_matrix,
     paper_rewards,
     q_comfort,
@@ -454,3 +459,46 @@ def test_paper_rewards_rejects_bad_slots_and_method(params, case2_step):
         paper_rewards(before, after, cavs, params, **pairs, phi_c2b=phi, method="nash")
     assert paper_rewards(before, after, np.zeros(0, dtype=np.int64), params, **pairs,
                          phi_c2b=phi).shape == (0,)
+
+
+@pytest.mark.parametrize("method", CREDIT_METHODS)
+@pytest.mark.parametrize("seed", range(3))
+def test_credit_kernel_matches_credit(method, seed):
+    rng = np.random.default_rng(seed)
+    n = 5
+    r = rng.normal(size=n)
+    w = np.triu(-rng.random((n, n)), 1)
+    w = w + w.T
+    d = rng.uniform(0.0, 20.0, n)
+    want = credit(r, w, method, distances=d, distance_floor=1.0)
+    got = credit_kernel(r, w, CREDIT_CODES[method], d, 1.0)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", CREDIT_METHODS)
+def test_credits_kernel_is_paper_rewards_for_the_live_agents(params, case2_step, method):
+    before, after, cavs, pairs, phi = case2_step
+    cfg = params.paper_reward
+    want = paper_rewards(before, after, cavs, params, **pairs, phi_c2b=phi, method=method)
+    comps = components_kernel(before.f, before.i, after.f, after.i, pairs["pair_i"],
+                              pairs["pair_j"], pairs["pair_q"], pairs["pair_kind"], phi,
+                              cfg.vector, params.dynamics.v_des, params.dynamics.dt)
+    veh = params.vehicle
+
+    def kernel(slots, i_b):
+        return credits_kernel(comps, i_b, after.f, after.i, slots, pairs["pair_i"],
+                              pairs["pair_j"], pairs["pair_q"], pairs["pair_kind"],
+                              cfg.lambda_cav, cfg.w_coalition, CREDIT_CODES[method],
+                              cfg.distance_floor, params.geometry.conflicts, veh.length,
+                              veh.width)
+
+    np.testing.assert_allclose(kernel(cavs, before.i), want, rtol=1e-12)
+    # a planned agent off the road at the step's start is not a player and gets 0
+    gone = before.i.copy()
+    gone[I_STATUS, cavs[3]] = COLLIDED
+    got = kernel(cavs, gone)
+    assert got[3] == 0.0
+    live = before.copy()
+    live.i[:] = gone
+    np.testing.assert_allclose(got[:3], paper_rewards(live, after, cavs[:3], params, **pairs,
+                                                      phi_c2b=phi, method=method), rtol=1e-12)

@@ -9,7 +9,8 @@ Zones (factor ``alpha_z``): every merge or crossing point of ``geometry.conflict
 conflict zone, the disc of radius ``zone_radius`` about it; the interaction area
 ``Omega_int`` is the ring annulus ``r_island <= r <= r_outer`` (the drivable ring). A vehicle
 is in a zone when its centre is. ``alpha_z = 1 + (number of zones both vehicles are in)``; the
-discs of an arm's two merges overlap, so a pair between them counts both.
+discs of an arm's two merges overlap, so a pair between them counts both. With
+``SafetyConfig.zone_factor = False`` no vehicle is in any zone (``alpha_z = 1``).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from roundabout_env.safety.params import (
     S_W2_CC,
     S_W2_CH,
     S_W3_CH,
+    S_ZONE_ON,
     S_ZONE_R,
     safety_vector,
 )
@@ -55,7 +57,12 @@ INT_ZONE_BIT = 62
 
 @njit(cache=True)
 def zone_mask_one(x: float, y: float, conflicts: np.ndarray, sp: np.ndarray) -> int:
-    """Bitmask of the zones containing the point ``(x, y)`` (see the module docstring)."""
+    """Bitmask of the zones containing the point ``(x, y)`` (see the module docstring).
+
+    Empty when the zone factor is off (``SafetyConfig.zone_factor``).
+    """
+    if sp[S_ZONE_ON] == 0.0:
+        return 0
     mask = 0
     r2 = sp[S_ZONE_R] * sp[S_ZONE_R]
     for c in range(conflicts.shape[0]):
