@@ -1,13 +1,14 @@
 """Planners: the common agent API, a registry by name, and the safety-pruned MCTS.
 
 Every planner and baseline of the project is constructible by name with keyword
-overrides: ``planners.make("mcts-d8", iterations=100)``.
+overrides: ``planners.make("mcts-d8", iterations=100)``; any of them behind the safety shield
+as ``planners.make("ppo+shield")`` (``planners.shield``).
 """
 
 from __future__ import annotations
 
 from planners.base import Planner
-from planners.registry import make, names, register
+from planners.registry import is_known, make, names, register
 
 register("idm", "baselines.idm:IdmPlanner")
 register("mcts-d8", "planners.mcts:mcts_d8")
@@ -20,5 +21,6 @@ register("ppo", "baselines.rl:ppo")
 register("sac", "baselines.rl:sac")
 register("blind-constant", "baselines.blind:blind_constant")
 register("blind-throttle", "baselines.blind:blind_throttle")
+register("shield", "planners.shield:ShieldPlanner", wrapper=True)
 
-__all__ = ["Planner", "make", "names", "register"]
+__all__ = ["Planner", "is_known", "make", "names", "register"]

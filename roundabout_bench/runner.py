@@ -25,6 +25,36 @@ from roundabout_env.state import ACTIVE
 TIMING_KEY = "timing"
 """Record entry with the wall-clock figures, the only part of a record that varies between
 two runs of the same job."""
+COUNTED_STATS = ("interventions", "forced_agents", "agents")
+"""``last_stats`` entries summed over an episode's decisions into the record's
+``decision_counts`` when the planner reports them (the safety shield's, ``planners.shield``)."""
+
+
+class StatsTally:
+    """A planner whose :data:`COUNTED_STATS` of ``last_stats`` are summed over its decisions.
+
+    Args:
+        planner: the planner to run (``act``, ``reset``, ``last_stats``).
+    """
+
+    def __init__(self, planner: Any) -> None:
+        self.planner = planner
+        self.totals: dict[str, float] = {}
+        """Sum over the decisions of each counted entry the planner reported."""
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reset the planner and the sums."""
+        self.planner.reset(seed)
+        self.totals = {}
+
+    def act(self, observations: dict[str, np.ndarray], snapshot: Any) -> dict[str, Any]:
+        """The planner's actions; its counted statistics are added to :attr:`totals`."""
+        actions = self.planner.act(observations, snapshot)
+        stats = self.planner.last_stats
+        for key in COUNTED_STATS:
+            if key in stats:
+                self.totals[key] = self.totals.get(key, 0.0) + float(stats[key])
+        return actions
 
 
 @dataclass
@@ -94,7 +124,8 @@ def episode_series(result: EpisodeResult) -> dict[str, np.ndarray]:
     return out
 
 
-def episode_record(job: Job, result: EpisodeResult) -> dict[str, Any]:
+def episode_record(job: Job, result: EpisodeResult,
+                   decision_counts: dict[str, float] | None = None) -> dict[str, Any]:
     """The JSON-ready record of a finished episode.
 
     Keys: the job's fields (``key``, ``planner``, ``experiment``, ``variant``, ``scenario``,
@@ -102,8 +133,10 @@ def episode_record(job: Job, result: EpisodeResult) -> dict[str, Any]:
     :func:`roundabout_env.metrics.summarize`, ``per_cav`` included); ``cav_speed`` and
     ``cav_deviation`` (``n``, ``sum``, ``sum_sq`` of the speed [m/s] and of ``|e|`` [m]
     over the active CAV records, for pooled means and standard deviations); ``steps``;
-    ``decisions``; ``error`` (``None``); and ``timing``: ``wall_time_s`` and the decision
-    latency ``median_ms``, ``p95_ms``, ``max_ms`` (wall clock, so not reproducible).
+    ``decisions``; ``decision_counts`` (:class:`StatsTally`'s sums, ``{}`` for a planner
+    that reports none of :data:`COUNTED_STATS`); ``error`` (``None``); and ``timing``:
+    ``wall_time_s`` and the decision latency ``median_ms``, ``p95_ms``, ``max_ms`` (wall
+    clock, so not reproducible).
     """
     log = result.log
     cols = _cav_columns(result)
@@ -117,7 +150,8 @@ def episode_record(job: Job, result: EpisodeResult) -> dict[str, Any]:
     return {**_job_fields(job), "metrics": result.metrics,
             "cav_speed": _moments(log.v[:, cols][active]),
             "cav_deviation": _moments(np.abs(log.e[:, cols][active])),
-            "steps": result.steps, "decisions": len(result.decision_times), "error": None,
+            "steps": result.steps, "decisions": len(result.decision_times),
+            "decision_counts": dict(decision_counts or {}), "error": None,
             TIMING_KEY: timing}
 
 
@@ -137,9 +171,10 @@ def execute(job: Job) -> Outcome:
     """
     start = time.perf_counter()
     try:
-        planner = make_planner(job.planner)
-        result = run_episode(job.scenario, planner, job.seed, **job.overrides)
-        return Outcome(job.key, episode_record(job, result), episode_series(result))
+        tally = StatsTally(make_planner(job.planner))
+        result = run_episode(job.scenario, tally, job.seed, **job.overrides)
+        return Outcome(job.key, episode_record(job, result, tally.totals),
+                       episode_series(result))
     except Exception as exc:
         return Outcome(job.key, error_record(job, exc, time.perf_counter() - start), None)
 

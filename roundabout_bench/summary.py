@@ -39,6 +39,10 @@ Definitions (CAVs only; rates are fractions):
   analogue.
 * ``exited_share``: vehicles (CAVs and HDVs) that left at their exit over those that
   entered, pooled over the episodes.
+* ``intervention_share``: share of the agent decisions in which the safety shield replaced
+  the planner's action (``planners.shield``; the records' ``decision_counts``,
+  ``interventions`` over ``agents``, pooled over the episodes); ``forced_share``: share in
+  which no action was safe. Empty for a planner without a shield.
 * ``episodes``: finished episodes; ``errors``: error records (not in any other column).
 * ``paper_*``: the paper's published values (``roundabout_bench.paper``), empty where it
   has none.
@@ -69,7 +73,7 @@ SUMMARY_COLUMNS = (
     "cav_travel_time_mean", "collisions_c2c", "collisions_c2h", "collisions_h2h",
     "min_ttc_median", "min_ttc_below_share", "min_ttc_below_share_ci_low",
     "min_ttc_below_share_ci_high", "cav_delay_ratio_mean", "cav_delay_mean",
-    "throughput_veh_h", "exited_share",
+    "throughput_veh_h", "exited_share", "intervention_share", "forced_share",
     *PAPER_COLUMNS)
 LATENCY_COLUMNS = ("planner", "experiment", "variant", "episodes", "decisions",
                    "decision_latency_median_ms", "decision_latency_p95_ms",
@@ -134,6 +138,16 @@ def _efficiency(metrics: list[dict[str, Any]]) -> dict[str, Any]:
             "exited_share": exited / entered if entered else None}
 
 
+def _shield_shares(records: list[dict[str, Any]]) -> dict[str, float | None]:
+    """``intervention_share`` and ``forced_share`` (module docstring; ``None`` without any)."""
+    counts = [r["decision_counts"] for r in records if "agents" in r.get("decision_counts", {})]
+    agents = sum(c["agents"] for c in counts)
+    if not agents:
+        return {"intervention_share": None, "forced_share": None}
+    return {"intervention_share": sum(c["interventions"] for c in counts) / agents,
+            "forced_share": sum(c["forced_agents"] for c in counts) / agents}
+
+
 def summary_row(cell: Cell, recs: list[dict[str, Any]]) -> dict[str, Any]:
     """One ``summary.csv`` row from the cell's records (see the module docstring)."""
     ok = [r for r in recs if r["error"] is None]
@@ -167,7 +181,7 @@ def summary_row(cell: Cell, recs: list[dict[str, Any]]) -> dict[str, Any]:
            "collisions_c2c": sum(m["collisions"]["C2C"] for m in metrics),
            "collisions_c2h": sum(m["collisions"]["C2H"] for m in metrics),
            "collisions_h2h": sum(m["collisions"]["H2H"] for m in metrics),
-           **_efficiency(metrics)}
+           **_efficiency(metrics), **_shield_shares(ok)}
     return {**row, **paper_values(planner, experiment, variant)}
 
 
@@ -260,7 +274,7 @@ def _stress_table(rows: list[dict[str, Any]]) -> list[str]:
     head = ("| planner | experiment | variant | collision % [95% CI] | PET < 1 s % | "
             f"min TTC s (median) | TTC < {TTC_THRESHOLD:g} s % of episodes [95% CI] | "
             "CAV delay (travel / free-flow time) | CAV delay s | throughput veh/h | "
-            "vehicles exited % |")
+            "vehicles exited % | shield interventions % |")
     lines = ["## Safety margins and efficiency", "", head,
              "|" + " --- |" * (head.count("|") - 1)]
     for row in rows:
@@ -269,14 +283,17 @@ def _stress_table(rows: list[dict[str, Any]]) -> list[str]:
             f"{_rate(row, 'collision_rate')} | {_pct(row['pet_violation_rate']) or 'n/a'} | "
             f"{_num(row['min_ttc_median'], 2)} | {_rate(row, 'min_ttc_below_share')} | "
             f"{_num(row['cav_delay_ratio_mean'], 2)} | {_num(row['cav_delay_mean'], 1)} | "
-            f"{_num(row['throughput_veh_h'], 0)} | {_pct(row['exited_share'])} |")
+            f"{_num(row['throughput_veh_h'], 0)} | {_pct(row['exited_share'])} | "
+            f"{_pct(row['intervention_share'])} |")
     lines += ["", "Least CAV time-to-collision as a follower per episode (median over the "
               "episodes; `inf`: no CAV closed in on a leader in at least half of them) and the "
               f"share of episodes where it fell below {TTC_THRESHOLD:g} s; CAV delay: travel "
               "time over, and minus, the CAV's free-flow travel time (the distance it drove "
               "at the desired speed `v_des`), over the CAVs that exited; throughput: vehicles "
               "exited per hour of simulated time; vehicles exited: share of the vehicles "
-              "(CAVs and HDVs) that entered.", ""]
+              "(CAVs and HDVs) that entered; shield interventions: share of the agent "
+              "decisions whose action the safety shield replaced (planners with a shield "
+              "only).", ""]
     return lines
 
 

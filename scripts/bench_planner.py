@@ -86,7 +86,8 @@ def measure(name: str, n_cav: int, n_hdv: int, decisions: int, seed: int,
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--planner", default="mcts-d8", help=f"one of {planners.names()}")
+    parser.add_argument("--planner", default="mcts-d8",
+                        help=f"one of {planners.names()}, or NAME+shield for any of them")
     parser.add_argument("--n-cav", type=int, default=4)
     parser.add_argument("--n-hdv", type=int, default=4)
     parser.add_argument("--decisions", type=int, default=100, help="timed decisions per N")
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-cav", type=int, default=8)
     parser.add_argument("--iterations", type=int, help="override the planner's iterations")
     args = parser.parse_args(argv)
-    if args.planner not in planners.names():
+    if not planners.is_known(args.planner):
         parser.error(f"unknown --planner {args.planner!r}; known: {planners.names()}")
     if args.n_cav < 1 or args.n_hdv < 0 or args.decisions < 1 or args.max_cav < 1:
         parser.error("--n-cav, --decisions and --max-cav must be >= 1 and --n-hdv >= 0")

@@ -6,7 +6,8 @@
     python scripts/benchmark.py --backend ray --address auto            # on a Ray cluster
     python scripts/benchmark.py --suite stress --out results/stress     # the stress suite
 
-Planners are registered names (``planners.names()``) or ``module:attribute`` factory paths;
+Planners are registered names (``planners.names()``), such a name behind the safety shield
+(``ppo+shield``, ``planners.is_known``) or ``module:attribute`` factory paths;
 experiments are those of ``roundabout_bench.experiments``. Episode ``i`` of every cell
 uses the seed ``episode_seed(--seed, i)``, the same for every planner and variant.
 
@@ -144,7 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--planners", type=_split,
                         help=f"comma-separated; registered: {', '.join(planners.names())} "
-                             "(or module:attribute); default: the default suite's")
+                             "(or NAME+shield for any of them, or module:attribute); "
+                             "default: the default suite's")
     chosen = parser.add_mutually_exclusive_group()
     chosen.add_argument("--experiments", type=_split,
                         help=f"comma-separated, of {', '.join(EXPERIMENTS)}; default "
@@ -197,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         names = args.planners
         for name in names:
-            if ":" not in name and name not in planners.names():
+            if ":" not in name and not planners.is_known(name):
                 parser.error(f"unknown planner {name!r}; registered: "
                              f"{', '.join(planners.names())} (or give module:attribute)")
     if not names:

@@ -5,11 +5,11 @@ Example::
     python scripts/simulate.py --scenario case2 --episodes 20 --seed 0 --gif case2.gif \
         --summary case2_summary.json
 
-CAVs are driven by ``--planner`` (any name of ``planners.names()``; default ``idm``, the
-noise-free human-driver model). Episode ``i`` uses the seed ``episode_seed(seed, i)``. A
-progress bar goes to stderr; with ``--out`` every episode's metrics are appended to a JSONL
-file as soon as it ends; the last line on stdout is the JSON summary of the run (also
-written to ``--summary``).
+CAVs are driven by ``--planner`` (any name of ``planners.names()``, or one behind the safety
+shield such as ``ppo+shield``; default ``idm``, the noise-free human-driver model). Episode
+``i`` uses the seed ``episode_seed(seed, i)``. A progress bar goes to stderr; with ``--out``
+every episode's metrics are appended to a JSONL file as soon as it ends; the last line on
+stdout is the JSON summary of the run (also written to ``--summary``).
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario", default="case2", choices=sorted(PRESETS))
-    parser.add_argument("--planner", default="idm", help=f"one of {planners.names()}")
+    parser.add_argument("--planner", default="idm",
+                        help=f"one of {planners.names()}, or NAME+shield for any of them")
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--action-type", default="discrete", choices=["discrete", "continuous"])
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     summaries = []
-    if args.planner not in planners.names():
+    if not planners.is_known(args.planner):
         parser.error(f"unknown --planner {args.planner!r}; known: {planners.names()}")
     planner = planners.make(args.planner)
     for i in tqdm(range(args.episodes), desc=f"{args.planner} {args.scenario}", unit="ep",
