@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import place
 from pettingzoo.test import parallel_api_test
-from test_mcts import _collides_when_held, snapshot_of
+from test_mcts import snapshot_of
 
 import planners
 from baselines.random_policy import RandomPlanner
@@ -12,16 +12,29 @@ from baselines.shielded_env import INFO_KEY, ShieldedParallelEnv, shielded_paral
 from planners.shield import SafetyShield, ShieldConfig, ShieldPlanner
 from roundabout_bench.runner import StatsTally
 from roundabout_bench.summary import summary_row
-from roundabout_env.actions import discrete_action
+from roundabout_env.actions import discrete_action, fill_controls
+from roundabout_env.dynamics import Controls, step
 from roundabout_env.env import Snapshot
 from roundabout_env.episode import run_episode
 from roundabout_env.geometry import ENTRY_LINE
 from roundabout_env.scenarios import make_params
-from roundabout_env.state import F_V, WorldState
+from roundabout_env.state import COLLIDED, F_V, I_STATUS, WorldState
 
 THROTTLE = discrete_action(4, 0)  # +a_max, keep lane
 KEEP = discrete_action(2, 0)
 BRAKE = discrete_action(0, 0)
+
+
+def collides_when_held(state, params, action, steps):
+    """Whether cav_0 (slot 0) collides within ``steps`` steps holding discrete ``action``."""
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        controls = Controls.idle(state.n)
+        fill_controls(controls, 0, action, "discrete", params)
+        state = step(state, controls, params, rng)
+        if state.i[I_STATUS, 0] == COLLIDED:
+            return True
+    return False
 
 
 @pytest.fixture(scope="module")
@@ -41,13 +54,13 @@ def behind(params, gap_s: float, leader_speed: float = 0.0) -> WorldState:
 
 def test_full_throttle_into_a_stopped_car_is_replaced_and_braking_is_kept(single):
     st = behind(single, 16.0)
-    assert _collides_when_held(st, single, THROTTLE, 15)
+    assert collides_when_held(st, single, THROTTLE, 15)
     shield = SafetyShield()
     snap = snapshot_of(st, single)
     unsafe = shield.filter({"cav_0": THROTTLE}, snap)
     replaced = unsafe.actions["cav_0"]
     assert unsafe.intervened == {"cav_0"} and not unsafe.forced
-    assert replaced != THROTTLE and not _collides_when_held(st, single, replaced, 15)
+    assert replaced != THROTTLE and not collides_when_held(st, single, replaced, 15)
     kept = shield.filter({"cav_0": BRAKE}, snap)
     assert kept.actions == {"cav_0": BRAKE} and not kept.intervened and not kept.forced
 
@@ -65,7 +78,7 @@ def test_a_safe_proposal_on_a_free_road_is_kept_and_a_refused_lane_change_is_not
 
 def test_when_nothing_is_safe_the_least_risky_action_is_forced(single):
     st = behind(single, 12.0)
-    assert all(_collides_when_held(st, single, a, 8) for a in (KEEP, THROTTLE))
+    assert all(collides_when_held(st, single, a, 8) for a in (KEEP, THROTTLE))
     out = SafetyShield().filter({"cav_0": THROTTLE}, snapshot_of(st, single))
     assert out.forced == {"cav_0"} and out.actions == {"cav_0": BRAKE}
 
