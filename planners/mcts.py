@@ -119,7 +119,8 @@ class MctsConfig:
     rollout_noise: bool = True
     """Sample the HDVs from the simulator's noise model in rollouts (else nominal IDM)."""
     max_nodes: int = 20000
-    """Tree capacity when a time budget is set (else ``4 iterations + 15 A + 1``) [-]."""
+    """Nodes the search may use with a time budget (else ``4 iterations + 1``); the tree has
+    ``15 A`` more for the decision walk [-]."""
     chunk: int = 4
     """Iterations between two clock checks when a time budget is set [-]."""
 
@@ -275,7 +276,8 @@ class MctsPlanner:
         cfg = self.config
         n_agents = slots.shape[0]
         timed = cfg.time_budget_s is not None
-        capacity = cfg.max_nodes if timed else 4 * cfg.iterations + N_ACTIONS * n_agents + 1
+        search = cfg.max_nodes if timed else 4 * cfg.iterations + 1
+        capacity = search + N_ACTIONS * n_agents  # the decision walk's reserve
         tree = self._tree(capacity, state.n, n_agents)
         tree.sf[0] = state.f
         tree.si[0] = state.i
@@ -296,7 +298,7 @@ class MctsPlanner:
         step = cfg.chunk if timed else cfg.iterations
         done = 0
         first = None
-        while done < cfg.iterations and tree.counts[K_NODES] < capacity:
+        while done < cfg.iterations and tree.counts[K_NODES] < search:
             n_it = min(step, cfg.iterations - done)
             shape = (n_it, cfg.d_max, 2, state.n)  # drawn per chunk: a time budget lifts
             noise = self._rng.standard_normal(shape) if cfg.rollout_noise else np.zeros(shape)

@@ -557,6 +557,12 @@ def backup(path: np.ndarray, n_path: int, value: np.ndarray, ints: np.ndarray,
 
 
 @njit(cache=True)
+def search_capacity(capacity: int, n_agents: int) -> int:
+    """Nodes the iterations may use: the rest is kept for the decision walk (``15 A``)."""
+    return capacity - N_ACTIONS * n_agents
+
+
+@njit(cache=True)
 def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.ndarray,
             reward: np.ndarray, value0: np.ndarray, sf: np.ndarray, si: np.ndarray,
             st: np.ndarray, default: np.ndarray, refused: np.ndarray, counts: np.ndarray,
@@ -575,7 +581,7 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
     """
     n_agents = slots.shape[0]
     max_level = int(cfg[C_D_MAX]) * n_agents
-    capacity = ints.shape[1]
+    capacity = search_capacity(ints.shape[1], n_agents)
     path = np.empty(max_level + 1, dtype=np.int64)
     path_actions = np.empty(n_agents, dtype=np.int64)
     for it in range(noise.shape[0]):

@@ -297,3 +297,16 @@ def test_credit_methods_are_three_different_planners():
         planner.reset(0)
         decisions[method] = planner.act(obs, dataclasses.replace(snap, params=params))
     assert len({tuple(sorted(d.items())) for d in decisions.values()}) == 3
+
+
+def test_a_full_tree_still_gives_every_agent_an_action():
+    """The search stops when its part of the tree is full; the decision walk has its own."""
+    env = roundabout_env.parallel_env("case2")
+    obs, _ = env.reset(seed=1)
+    planner = MctsPlanner(iterations=100000, time_budget_s=5.0, max_nodes=3)
+    planner.reset(0)
+    for _ in range(10):
+        actions = planner.act(obs, env.snapshot())
+        assert set(actions) == set(env.agents)
+        assert planner.last_stats["nodes"] <= 3 + 15 * len(env.agents)
+        obs, *_ = env.step(actions)
