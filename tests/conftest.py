@@ -3,12 +3,14 @@ import pytest
 from hypothesis import settings
 
 import roundabout_env
-from roundabout_env.dynamics import update_pose
+from roundabout_env.actions import fill_controls
+from roundabout_env.dynamics import Controls, step, update_pose
 from roundabout_env.geometry import RING, seg_id
 from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
     ACTIVE,
+    COLLIDED,
     DRIVER_NORMAL,
     F_CRIT_GAP,
     F_HEADWAY,
@@ -93,3 +95,16 @@ def run_planner_steps(planner, action_type="discrete", steps=25, seed=2):
         if not env.agents:
             break
     return taken
+
+
+def collides_when_held(state: WorldState, params, action: int, steps: int) -> bool:
+    """Whether the vehicle in slot 0 collides within ``steps`` steps holding discrete
+    ``action`` (the world's own HDVs, noise from a fixed seed)."""
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        controls = Controls.idle(state.n)
+        fill_controls(controls, 0, action, "discrete", params)
+        state = step(state, controls, params, rng)
+        if state.i[I_STATUS, 0] == COLLIDED:
+            return True
+    return False

@@ -2,7 +2,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import place
+from conftest import collides_when_held, place
 
 import planners
 import roundabout_env
@@ -116,17 +116,6 @@ def test_accelerates_on_a_free_road(single):
     assert history[-1].f[F_V, 0] > 4.5  # from 2 m/s towards v_des = 6 m/s in 5 s
 
 
-def _collides_when_held(state, params, action, steps):
-    rng = np.random.default_rng(0)
-    for _ in range(steps):
-        controls = Controls.idle(state.n)
-        fill_controls(controls, 0, action, "discrete", params)
-        state = step(state, controls, params, rng)
-        if state.i[I_STATUS, 0] == COLLIDED:
-            return True
-    return False
-
-
 def test_never_chooses_a_colliding_action_while_a_safe_one_exists(single):
     geo = single.geometry
     el = seg_id(ENTRY_LINE, 0, 1)
@@ -136,7 +125,7 @@ def test_never_chooses_a_colliding_action_while_a_safe_one_exists(single):
     place(st, 1, single, stage=ENTRY_LINE, arm_in=0, arm_out=2, lane=1, s=22.0, speed=0.0,
           is_cav=False)
     assert geo.seg[el, SEG_LEN] > 30.0
-    colliding = {a for a in range(15) if _collides_when_held(st, single, a, 8)}
+    colliding = {a for a in range(15) if collides_when_held(st, single, a, 8)}
     assert colliding and len(colliding) < 15
     for seed, mode in ((0, "joint"), (1, "joint"), (2, "joint"), (0, "decoupled")):
         planner = planners.make("mcts-d8", iterations=60, mode=mode)

@@ -2,7 +2,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import place
+from conftest import collides_when_held, place
 from pettingzoo.test import parallel_api_test
 from test_mcts import snapshot_of
 
@@ -12,29 +12,16 @@ from baselines.shielded_env import INFO_KEY, ShieldedParallelEnv, shielded_paral
 from planners.shield import SafetyShield, ShieldConfig, ShieldPlanner
 from roundabout_bench.runner import StatsTally
 from roundabout_bench.summary import summary_row
-from roundabout_env.actions import discrete_action, fill_controls
-from roundabout_env.dynamics import Controls, step
+from roundabout_env.actions import discrete_action
 from roundabout_env.env import Snapshot
 from roundabout_env.episode import run_episode
 from roundabout_env.geometry import ENTRY_LINE
 from roundabout_env.scenarios import make_params
-from roundabout_env.state import COLLIDED, F_V, I_STATUS, WorldState
+from roundabout_env.state import F_V, WorldState
 
 THROTTLE = discrete_action(4, 0)  # +a_max, keep lane
 KEEP = discrete_action(2, 0)
 BRAKE = discrete_action(0, 0)
-
-
-def collides_when_held(state, params, action, steps):
-    """Whether cav_0 (slot 0) collides within ``steps`` steps holding discrete ``action``."""
-    rng = np.random.default_rng(0)
-    for _ in range(steps):
-        controls = Controls.idle(state.n)
-        fill_controls(controls, 0, action, "discrete", params)
-        state = step(state, controls, params, rng)
-        if state.i[I_STATUS, 0] == COLLIDED:
-            return True
-    return False
 
 
 @pytest.fixture(scope="module")
