@@ -191,8 +191,9 @@ class MctsPlanner:
         self._rng = np.random.default_rng(0)
         self._world: _World | None = None
         self.last_tree: Tree | None = None
+        """The tree of the last search (the last agent's in ``"decentralised"`` mode); it is
+        reused, so read it before the next ``act``."""
         self._trees: dict[tuple[int, int, int], Tree] = {}
-        """The tree of the last search (the last agent's in ``"decentralised"`` mode)."""
 
     def reset(self, seed: int | None = None) -> None:
         """Reseed the look-ahead's HDV draws (same seed, same decisions)."""
