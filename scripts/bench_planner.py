@@ -7,8 +7,8 @@ which compiles or loads the numba kernels, is not counted). Reports median and p
 iterations per second and the pruned share where the planner records them, pinned to one
 core. ``--sweep`` repeats it for 1 .. ``--max-cav`` CAVs. The last line printed is JSON,
 keys with their unit. For the MCTS, ``backed_up_share_mean`` is the mean share of the
-iterations that reached a backup: the search stops early when every continuation of the
-root is pruned, and the iterations it ends with are pruned expansions.
+iterations that reached a backup (an iteration ends without one only when the search's part
+of the tree is full; before per-agent pruning, one agent without a safe action stopped it).
 
 Examples::
 
