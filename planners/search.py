@@ -95,6 +95,12 @@ FALLBACK_TOLERANCE = 0.25
 
 
 @njit(cache=True)
+def reference_action(default: int) -> int:
+    """``default``, or keep speed and lane when there is none (``default < 0``)."""
+    return default if default >= 0 else N_ACCEL + N_ACCEL // 2
+
+
+@njit(cache=True)
 def order_candidates(mask: np.ndarray, default: int, out: np.ndarray) -> int:
     """Write the allowed actions into ``out`` in prior order; return how many.
 
@@ -106,7 +112,7 @@ def order_candidates(mask: np.ndarray, default: int, out: np.ndarray) -> int:
         default: default action index (``-1``: none, keep speed and lane is the reference).
         out: ``[15]`` written.
     """
-    ref = default if default >= 0 else N_ACCEL + N_ACCEL // 2
+    ref = reference_action(default)
     k_ref = ref % N_ACCEL
     d_ref = ref // N_ACCEL
     keys = np.empty(N_ACTIONS)
@@ -144,7 +150,7 @@ def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
     """
     own = default[base, agent_slot]
     if si[base][I_STATUS, agent_slot] != ACTIVE:
-        out[0] = own if own >= 0 else N_ACCEL + N_ACCEL // 2
+        out[0] = reference_action(own)
         return 1
     slots = np.array([agent_slot], dtype=np.int64)
     mask = lane_change_mask(sf[base], si[base], slots, ring_radius, kp, N_ACCEL)[0]
@@ -167,8 +173,7 @@ def set_candidates(node: int, agent: int, slots: np.ndarray, base: int, ints: np
     """
     slot = slots[agent]
     if (ints[T_GIVEN_UP, node] >> agent) & 1:
-        own = default[base, slot]
-        cand[node, 0] = own if own >= 0 else N_ACCEL + N_ACCEL // 2
+        cand[node, 0] = reference_action(default[base, slot])
         ints[T_N_CAND, node] = 1
         return
     ints[T_N_CAND, node] = candidate_count(slot, base, sf, si, default, ring_radius, kp,
