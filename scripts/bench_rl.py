@@ -50,7 +50,7 @@ def _vec_rates(worlds: int, steps: int, repeats: int, seed: int, reward_model: s
             "agent_steps_per_s_runs": [round(r, 1) for r in agent_rates]}
 
 
-def _ppo_rate(ppo_steps: int, repeats: int, seed: int) -> dict[str, Any]:
+def ppo_rate(ppo_steps: int, repeats: int, seed: int) -> dict[str, Any]:
     from baselines.rl_train import TrainConfig, make_model, make_vec_env
 
     config = TrainConfig(seed=seed, total_steps=ppo_steps)
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> None:
             rates = _vec_rates(args.worlds, args.steps, args.repeats, args.seed, reward_model,
                                core)
             out.update({f"vecenv_{path}_{reward_model}_{k}": v for k, v in rates.items()})
-    out.update(_ppo_rate(args.ppo_steps, args.repeats, args.seed))
+    out.update(ppo_rate(args.ppo_steps, args.repeats, args.seed))
     out["ppo_reward_model"] = "interim"
     out["target_vecenv_agent_steps_per_s"] = 50_000
     sys.stdout.write(json.dumps(out) + "\n")

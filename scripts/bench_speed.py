@@ -19,7 +19,9 @@ the exact Shapley credit for 8 CAVs (``scripts/bench_credit.py``).
 
 ``python scripts/bench_speed.py planner --planner NAME ...``: decision latency of any
 registered planner (``scripts/bench_planner.py``). ``python scripts/bench_speed.py rl ...``:
-RL training and VecEnv throughput (``scripts/bench_rl.py``).
+RL training and VecEnv throughput (``scripts/bench_rl.py``); ``python scripts/bench_speed.py
+rllib``: RLlib PPO training throughput beside SB3's (``scripts/bench_rllib.py``, the ``rllib``
+extra).
 """
 
 from __future__ import annotations
@@ -207,6 +209,11 @@ def main(argv: list[str] | None = None) -> None:
         from bench_planner import main as planner_main
 
         planner_main(argv[1:])
+        return
+    if argv[:1] == ["rllib"]:  # RLlib training throughput: scripts/bench_rllib.py
+        from bench_rllib import main as rllib_main
+
+        rllib_main(argv[1:])
         return
     if argv[:1] == ["rl"]:  # RL training throughput: scripts/bench_rl.py
         from bench_rl import main as rl_main

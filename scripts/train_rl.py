@@ -50,7 +50,7 @@ def _value(text: str) -> object:
     return text
 
 
-def _pairs(parser: argparse.ArgumentParser, items: list[str], flag: str) -> dict[str, object]:
+def key_values(parser: argparse.ArgumentParser, items: list[str], flag: str) -> dict[str, object]:
     """``KEY=VALUE`` items as a dict (values as int, float or str); a bad item is an error."""
     out: dict[str, object] = {}
     for item in items:
@@ -86,8 +86,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--ship", type=Path, help="copy the final model here")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
-    overrides = _pairs(parser, args.set, "--set")
-    hyper = _pairs(parser, args.hyper, "--hyper")
+    overrides = key_values(parser, args.set, "--set")
+    hyper = key_values(parser, args.hyper, "--hyper")
     try:
         config = TrainConfig(algo=args.algo, mix=args.mix, seed=args.seed,
                              total_steps=args.total_steps, reward_model=args.reward_model,

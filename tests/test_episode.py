@@ -51,6 +51,13 @@ def test_continuous_idm_matches_its_lane():
     assert r.metrics["cav_exit_share"] == 1.0
 
 
+def test_simulate_rejects_a_model_for_a_planner_without_one():
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "simulate.py"), "--planner",
+                           "idm", "--model", "x", "--episodes", "1"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "takes no --model" in proc.stderr
+
+
 def test_simulate_script_writes_summary_gif_and_jsonl(tmp_path):
     pytest.importorskip("pygame")
     gif, out, summ = tmp_path / "c.gif", tmp_path / "eps.jsonl", tmp_path / "summary.json"
