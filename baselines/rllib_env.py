@@ -6,8 +6,10 @@
 - its spaces cover every possible agent, not only those live at the first reset (in
   ``demand`` CAVs enter later);
 - ``agents`` follows the live agents after every reset and step;
-- a scenario mix: one PettingZoo env per scenario, used in turn, episode after episode (the
-  first episode of RLlib env runner ``w`` uses scenario ``w mod len(scenarios)``).
+- a scenario mix: one PettingZoo env per scenario, used in turn, episode after episode: the
+  turns start at scenario ``w mod len(scenarios)`` when the env of RLlib env runner ``w`` is
+  built and move on at every reset (RLlib's env check, which resets the env before the
+  runner's first seeded reset, included; it does so the same way in every run).
 
 Seeding: ``reset(seed=s)`` (RLlib passes ``config.seed`` + the env runner's index at the first
 reset) seeds scenario ``j``'s env with ``SeedSequence([s, j])`` when it is next used; later
