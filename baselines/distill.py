@@ -52,13 +52,12 @@ from tqdm import tqdm
 
 import planners
 from baselines.rl import SB3Policy, action_masks, load_model
-from baselines.rl_train import EVAL_SEED_OFFSET, run_policy
+from baselines.rl_train import EVAL_SEED_OFFSET, check_cav_scenarios, run_policy
 from baselines.vec_env import RoundaboutVecEnv
 from roundabout_env.actions import ACCEL_FRACTIONS, N_ACCEL
 from roundabout_env.aggregate import aggregate
 from roundabout_env.env import Snapshot
 from roundabout_env.episode import episode_seed, run_episode
-from roundabout_env.scenarios import PRESETS
 
 COLLECT_SEED_OFFSET = 2_000_003
 """Collection episodes of round ``k`` use ``episode_seed(seed + COLLECT_SEED_OFFSET + k, i)``."""
@@ -103,10 +102,7 @@ class DistillConfig:
         if not planners.is_known(self.teacher):
             raise ValueError(f"teacher: unknown planner {self.teacher!r}; known: "
                              f"{planners.names()}")
-        for name in self.scenarios:
-            if name not in PRESETS or name == "hdv_only":
-                raise ValueError(f"scenarios: unknown or CAV-free scenario {name!r}; expected "
-                                 f"presets with CAVs from {sorted(PRESETS)}")
+        check_cav_scenarios(self.scenarios, "scenarios")
         for name in ("episodes", "rounds", "epochs", "batch_size"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:

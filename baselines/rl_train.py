@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,7 @@ from tqdm import tqdm
 
 from baselines.rl import ALGOS, SB3Policy, load_model
 from baselines.vec_env import RoundaboutVecEnv
+from planners.base import Planner
 from roundabout_env.aggregate import aggregate
 from roundabout_env.episode import episode_seed, run_episode
 from roundabout_env.scenarios import PRESETS
@@ -97,10 +99,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; expected one of {ALGOS}")
+        check_cav_scenarios(self.mix, "mix")
         for name, count in self.mix.items():
-            if name not in PRESETS or name == "hdv_only":
-                raise ValueError(f"mix: unknown or CAV-free scenario {name!r}; expected "
-                                 f"presets with CAVs from {sorted(PRESETS)}")
             if not isinstance(count, int) or count < 1:
                 raise ValueError(f"mix[{name!r}] = {count!r}; expected a positive int")
         if self.init is not None and not Path(self.init).exists():
@@ -119,6 +119,22 @@ class TrainConfig:
         terms = REWARD_TERMS if self.reward_model == "interim" else {}
         return {"reward_model": self.reward_model, **terms, "collision_penalty": self.penalty,
                 "offroad_penalty": self.penalty, **self.overrides}
+
+
+def check_cav_scenarios(names: Iterable[str], field: str) -> None:
+    """Raise unless every name is a scenario preset with CAVs (a policy needs agents).
+
+    Args:
+        names: scenario preset names.
+        field: the config field being checked, for the message.
+
+    Raises:
+        ValueError: an unknown name, or ``hdv_only``.
+    """
+    for name in names:
+        if name not in PRESETS or name == "hdv_only":
+            raise ValueError(f"{field}: unknown or CAV-free scenario {name!r}; expected "
+                             f"presets with CAVs from {sorted(PRESETS)}")
 
 
 def make_vec_env(config: TrainConfig) -> RoundaboutVecEnv:
@@ -158,7 +174,7 @@ def evaluate(model: BaseAlgorithm, config: TrainConfig, episodes: int) -> dict[s
                       config.seed + EVAL_SEED_OFFSET, episodes, ACTION_TYPE[config.algo])
 
 
-def run_policy(policy: SB3Policy, scenarios: tuple[str, ...] | list[str], seed: int,
+def run_policy(policy: Planner, scenarios: tuple[str, ...] | list[str], seed: int,
                episodes: int, action_type: str = "discrete") -> dict[str, Any]:
     """``policy`` on episodes ``episode_seed(seed, 0 .. episodes - 1)`` of every scenario.
 

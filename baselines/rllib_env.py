@@ -27,8 +27,8 @@ import gymnasium as gym
 import numpy as np
 from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
+from baselines.rl_train import check_cav_scenarios
 from roundabout_env.env import RoundaboutParallelEnv
-from roundabout_env.scenarios import PRESETS
 
 
 class RoundaboutRllibEnv(ParallelPettingZooEnv):
@@ -51,10 +51,7 @@ class RoundaboutRllibEnv(ParallelPettingZooEnv):
         overrides: dict[str, Any] = dict(config.get("overrides", {}))
         if not scenarios:
             raise ValueError("env_config['scenarios'] is empty; expected preset names")
-        for name in scenarios:
-            if name not in PRESETS or name == "hdv_only":
-                raise ValueError(f"env_config['scenarios']: unknown or CAV-free scenario "
-                                 f"{name!r}; expected presets with CAVs from {sorted(PRESETS)}")
+        check_cav_scenarios(scenarios, "env_config['scenarios']")
         self.envs = [RoundaboutParallelEnv(name, **overrides) for name in scenarios]
         self.scenarios = tuple(scenarios)
         agent_sets = {tuple(env.possible_agents) for env in self.envs}

@@ -46,9 +46,8 @@ from ray.rllib.utils.metrics import (
 from ray.tune.registry import register_env
 from tqdm import tqdm
 
-from baselines.rl_train import DEFAULT_PENALTY, REWARD_TERMS
+from baselines.rl_train import DEFAULT_PENALTY, REWARD_TERMS, check_cav_scenarios
 from baselines.rllib_env import RoundaboutRllibEnv
-from roundabout_env.scenarios import PRESETS
 
 ENV_NAME = "roundabout_rllib"
 """The name :func:`train` registers :class:`RoundaboutRllibEnv` under with Tune."""
@@ -127,10 +126,7 @@ class RllibConfig:
     checkpoint_every: int = 10
 
     def __post_init__(self) -> None:
-        for name in self.scenarios:
-            if name not in PRESETS or name == "hdv_only":
-                raise ValueError(f"scenarios: unknown or CAV-free scenario {name!r}; expected "
-                                 f"presets with CAVs from {sorted(PRESETS)}")
+        check_cav_scenarios(self.scenarios, "scenarios")
         positive = {"timesteps": self.timesteps, "envs_per_runner": self.envs_per_runner,
                     "train_batch": self.train_batch, "minibatch": self.minibatch,
                     "epochs": self.epochs, "checkpoint_every": self.checkpoint_every}
@@ -283,15 +279,21 @@ def _keep_progress(path: Path, iterations: int) -> dict[str, Any]:
     return kept[-1] if kept else {}
 
 
+def agent_steps(result: dict[str, Any]) -> int:
+    """Agent steps sampled so far, from the result of ``Algorithm.train``.
+
+    RLlib reports them per agent id (a dict) or as one total.
+    """
+    steps = result[ENV_RUNNER_RESULTS][NUM_AGENT_STEPS_SAMPLED_LIFETIME]
+    return int(sum(steps.values()) if isinstance(steps, dict) else steps)
+
+
 def _record(result: dict[str, Any], iteration: int, wall: float) -> dict[str, Any]:
     """The progress line of one training iteration."""
     runners = result[ENV_RUNNER_RESULTS]
-    agent_steps = runners[NUM_AGENT_STEPS_SAMPLED_LIFETIME]
-    if isinstance(agent_steps, dict):
-        agent_steps = sum(agent_steps.values())
     ret = runners.get(EPISODE_RETURN_MEAN)
     return {"iteration": iteration, "env_steps": int(runners[NUM_ENV_STEPS_SAMPLED_LIFETIME]),
-            "agent_steps": int(agent_steps),
+            "agent_steps": agent_steps(result),
             "episode_return_mean": None if ret is None else round(float(ret), 3),
             "wall_time_s": round(wall, 2)}
 

@@ -27,9 +27,7 @@ from bench_rl import ppo_rate
 
 
 def _rllib_rate(runners: int, iterations: int, seed: int) -> dict[str, Any]:
-    from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_AGENT_STEPS_SAMPLED_LIFETIME
-
-    from baselines.rllib_train import RllibConfig, ppo_config
+    from baselines.rllib_train import RllibConfig, agent_steps, ppo_config
 
     algo = ppo_config(RllibConfig(seed=seed, num_env_runners=runners)).build_algo()
     try:
@@ -39,8 +37,7 @@ def _rllib_rate(runners: int, iterations: int, seed: int) -> dict[str, Any]:
             start = time.perf_counter()
             result = algo.train()
             wall = time.perf_counter() - start
-            steps = result[ENV_RUNNER_RESULTS][NUM_AGENT_STEPS_SAMPLED_LIFETIME]
-            steps = sum(steps.values()) if isinstance(steps, dict) else steps
+            steps = agent_steps(result)
             if k > 0:  # the first iteration warms up
                 rates.append((steps - last) / wall)
                 sampling.append(result["timers"]["env_runner_sampling_timer"])
