@@ -287,7 +287,7 @@ class MctsPlanner:
         init_root(tree.ints, tree.floats, tree.cand, tree.sf, tree.si, tree.default,
                   tree.refused, tree.counts, *geo, view.kp_nominal, view.levels, slots)
         common = (tree.ints, tree.floats, tree.children, tree.cand, tree.reward, tree.value0,
-                  tree.sf, tree.si, tree.st, tree.default, tree.refused, tree.counts,
+                  tree.parts, tree.sf, tree.si, tree.st, tree.default, tree.refused, tree.counts,
                   tree.qbounds, *geo, view.kp_nominal, view.kp_rollout, view.sp, view.horizon,
                   view.w, view.levels, slots, wt, view.cfg, vc)
         decoupled = cfg.mode == "decoupled"

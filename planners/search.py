@@ -234,22 +234,35 @@ def agent_risk(slot: int, idx: np.ndarray, out: np.ndarray, veh: np.ndarray, sp:
     Unsafe: a crash or leaving the road (score :data:`UNSAFE_RISK`), a pair over its
     threshold (score: the largest ``Q / Q_th`` of the agent's pairs), C2B at or under
     ``c2b_min`` (adds ``1 +`` the shortfall), or ``forced_entry``: the step took the CAV past
-    a yield point whose gap was refused (adds 1).
+    a yield point whose gap was refused (adds 1). :func:`agent_verdict` of
+    :func:`pair_ratio` and the CAV's ``d_c2b``.
+    """
+    return agent_verdict(pair_ratio(slot, idx, out), veh[0, slot], sp, status, forced_entry)
+
+
+@njit(cache=True)
+def pair_ratio(slot: int, idx: np.ndarray, out: np.ndarray) -> float:
+    """Largest ``Q / Q_th`` of the assessed pairs of the vehicle in ``slot`` (0 if none)."""
+    ratio = 0.0
+    for p in range(idx.shape[1]):
+        if idx[0, p] == slot or idx[1, p] == slot:
+            ratio = max(ratio, out[ROW_Q, p] / out[ROW_THRESHOLD, p])
+    return ratio
+
+
+@njit(cache=True)
+def agent_verdict(ratio: float, d_c2b: float, sp: np.ndarray, status: int,
+                  forced_entry: bool) -> tuple[bool, float]:
+    """(safe, risk score) of a CAV from its :func:`pair_ratio` and C2B distance [m].
+
+    ``status``: the CAV's status after the step; see :func:`agent_risk`.
     """
     if status in (COLLIDED, OFFROAD):
         return False, UNSAFE_RISK
     if status != ACTIVE:
         return True, 0.0
-    safe = not forced_entry
-    risk = 1.0 if forced_entry else 0.0
-    for p in range(idx.shape[1]):
-        if idx[0, p] != slot and idx[1, p] != slot:
-            continue
-        ratio = out[ROW_Q, p] / out[ROW_THRESHOLD, p]
-        risk = max(risk, ratio)
-        if ratio > 1.0:
-            safe = False
-    d_c2b = veh[0, slot]
+    safe = not forced_entry and ratio <= 1.0
+    risk = max(1.0 if forced_entry else 0.0, ratio)
     if d_c2b <= sp[S_C2B_MIN]:
         safe = False
         risk += 1.0 + sp[S_C2B_MIN] - d_c2b
@@ -257,9 +270,18 @@ def agent_risk(slot: int, idx: np.ndarray, out: np.ndarray, veh: np.ndarray, sp:
 
 
 @njit(cache=True)
+def agent_parts(idx: np.ndarray, out: np.ndarray, veh: np.ndarray, slots: np.ndarray,
+                parts: np.ndarray) -> None:
+    """``parts [A, 2]``: each planned agent's :func:`pair_ratio` and ``d_c2b`` [m]."""
+    for a in range(slots.shape[0]):
+        parts[a, 0] = pair_ratio(slots[a], idx, out)
+        parts[a, 1] = veh[0, slots[a]]
+
+
+@njit(cache=True)
 def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarray,
            children: np.ndarray, cand: np.ndarray, reward: np.ndarray, value0: np.ndarray,
-           sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
+           parts: np.ndarray, sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
            refused: np.ndarray, counts: np.ndarray, seg: np.ndarray,
            merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
            drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
@@ -272,6 +294,11 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
     (``k`` the node's agent). The child is evaluated (its ``value0``) with a rollout only
     when it is safe. An agent no longer on the road at the node's state is not validated,
     nor one given up on the path (its child is ``FORCED``).
+
+    A child whose action is its agent's default, below the first agent of a step, reaches
+    the state of ``x`` itself (the same step from the same base with the same actions:
+    ``x`` had that agent on its default already); it takes the state, step values and
+    assessment parts of ``x`` instead of stepping and assessing again (bit for bit the same).
     """
     n_agents = slots.shape[0]
     lvl = ints[T_LEVEL, x]
@@ -295,26 +322,33 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
 
     f = sf[c]
     i = si[c]
-    f[:] = sf[base]
-    i[:] = si[base]
     dt = kp_nominal[P_DT]
     t0 = st[base]
-    nominal_step(f, i, t0, default[base], slots, step_actions(path_actions, k, action), seg,
-                 merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius,
-                 kp_nominal, levels)
+    if k > 0 and action == default[base, slots[k]]:
+        f[:] = sf[x]
+        i[:] = si[x]
+        reward[c] = reward[x]
+        parts[c] = parts[x]
+    else:
+        f[:] = sf[base]
+        i[:] = si[base]
+        nominal_step(f, i, t0, default[base], slots, step_actions(path_actions, k, action),
+                     seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
+                     ring_radius, kp_nominal, levels)
+        values, idx, out, veh = step_value(sf[base], si[base], f, i, t0 + dt, seg,
+                                           merge_theta, diverge_theta, conflicts, drivable,
+                                           fillets, ring_radius, kp_nominal, sp, horizon, w,
+                                           cfg[C_V_DES], slots, wt, vc)
+        reward[c] = values
+        agent_parts(idx, out, veh, slots, parts[c])
     st[c] = t0 + dt
-    values, idx, out, veh = step_value(sf[base], si[base], f, i, t0 + dt, seg, merge_theta,
-                                       diverge_theta, conflicts, drivable, fillets,
-                                       ring_radius, kp_nominal, sp, horizon, w, cfg[C_V_DES],
-                                       slots, wt, vc)
     if si[base][I_STATUS, slots[k]] == ACTIVE and not given_up:
         forced_entry = refused[base, slots[k]] == 1 and i[I_COMMITTED, slots[k]] == 1
-        safe, risk = agent_risk(slots[k], idx, out, veh, sp, i[I_STATUS, slots[k]],
-                                forced_entry)
+        safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slots[k]],
+                                   forced_entry)
     else:
         safe, risk = True, 0.0
-    reward[c] = values
-    value0[c] = values
+    value0[c] = reward[c]
     floats[T_RISK, c] = risk
     flags = FORCED if given_up else SAFE if safe else 0
     closes_step = k == n_agents - 1
@@ -569,9 +603,9 @@ def search_capacity(capacity: int, n_agents: int) -> int:
 
 @njit(cache=True)
 def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.ndarray,
-            reward: np.ndarray, value0: np.ndarray, sf: np.ndarray, si: np.ndarray,
-            st: np.ndarray, default: np.ndarray, refused: np.ndarray, counts: np.ndarray,
-            qbounds: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+            reward: np.ndarray, value0: np.ndarray, parts: np.ndarray, sf: np.ndarray,
+            si: np.ndarray, st: np.ndarray, default: np.ndarray, refused: np.ndarray,
+            counts: np.ndarray, qbounds: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
             diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
             fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
             kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
@@ -606,8 +640,8 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
             can_expand = nc < ints[T_N_CAND, x] and counts[K_NODES] < capacity
             if can_expand and (c < 0 or nc < widening_limit(floats[T_VISITS, x], cfg[C_C_PW],
                                                              cfg[C_ALPHA_PW])):
-                c = expand(x, path_actions, ints, floats, children, cand, reward, value0, sf,
-                           si, st, default, refused, counts, seg, merge_theta, diverge_theta,
+                c = expand(x, path_actions, ints, floats, children, cand, reward, value0, parts,
+                           sf, si, st, default, refused, counts, seg, merge_theta, diverge_theta,
                            conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout,
                            sp, horizon, w, levels, slots, wt, cfg, vc, noise[it])
                 if not admissible(ints[T_FLAGS, c]):
@@ -635,9 +669,9 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
 
 @njit(cache=True)
 def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.ndarray,
-           reward: np.ndarray, value0: np.ndarray, sf: np.ndarray, si: np.ndarray,
-           st: np.ndarray, default: np.ndarray, refused: np.ndarray, counts: np.ndarray,
-           qbounds: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+           reward: np.ndarray, value0: np.ndarray, parts: np.ndarray, sf: np.ndarray,
+           si: np.ndarray, st: np.ndarray, default: np.ndarray, refused: np.ndarray,
+           counts: np.ndarray, qbounds: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
            diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
            fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
            kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
@@ -666,8 +700,8 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
             best = -1  # no safe action: re-ranked over the horizon below
         if best < 0:
             while ints[T_N_CHILDREN, x] < ints[T_N_CAND, x] and counts[K_NODES] < ints.shape[1]:
-                c = expand(x, path_actions, ints, floats, children, cand, reward, value0, sf,
-                           si, st, default, refused, counts, seg, merge_theta, diverge_theta,
+                c = expand(x, path_actions, ints, floats, children, cand, reward, value0, parts,
+                           sf, si, st, default, refused, counts, seg, merge_theta, diverge_theta,
                            conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout,
                            sp, horizon, w, levels, slots, wt, cfg, vc, noise)
                 if (ints[T_FLAGS, c] & SAFE) != 0:

@@ -84,6 +84,9 @@ class Tree:
         cand: ``[M, 15]`` int64 candidate actions in prior order.
         reward: ``[M, A]`` float64 step value of each planned agent.
         value0: ``[M, A]`` float64 return of each agent estimated at expansion.
+        parts: ``[M, A, 2]`` float64: each planned agent's largest pair risk ratio ``Q /
+            Q_th`` (0 without pairs) and its C2B distance ``d_c2b`` [m] in the node's state,
+            from the node's assessment (``search.agent_parts``; not set for the root).
         sf: ``[M, N_FLOAT, V]`` float64 states.
         si: ``[M, N_INT, V]`` int64 states.
         st: ``[M]`` state times [s].
@@ -101,6 +104,7 @@ class Tree:
     cand: np.ndarray
     reward: np.ndarray
     value0: np.ndarray
+    parts: np.ndarray
     sf: np.ndarray
     si: np.ndarray
     st: np.ndarray
@@ -121,6 +125,7 @@ class Tree:
             cand=np.full((capacity, N_ACTIONS), -1, dtype=np.int64),
             reward=np.zeros((capacity, n_agents)),
             value0=np.zeros((capacity, n_agents)),
+            parts=np.zeros((capacity, n_agents, 2)),
             sf=np.zeros((capacity, N_FLOAT, n_vehicles)),
             si=np.zeros((capacity, N_INT, n_vehicles), dtype=np.int64),
             st=np.zeros(capacity),

@@ -63,7 +63,8 @@ DEMAND_SCENARIO = "demand"
 
 def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: int,
               base_seed: int, extra: dict[str, Any] | None = None,
-              demand_episodes: int | None = None) -> list[Job]:
+              demand_episodes: int | None = None,
+              variant_names: list[str] | None = None) -> list[Job]:
     """Every job of a run, episode index outermost so that all cells progress together.
 
     Args:
@@ -75,20 +76,27 @@ def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: i
         demand_episodes: episodes per cell of the experiments on the ``demand`` preset
             (``None``: ``episodes``). Episode ``i`` has the same seed in every cell, so the
             cells with fewer episodes share the first seeds of the others.
+        variant_names: only the variants of these names (``None``: every variant); a
+            variant keeps its name, key and seeds, so a later run of the whole experiment
+            into the same directory reuses its episodes.
 
     Raises:
-        ValueError: ``episodes`` or ``demand_episodes`` < 1, an unknown experiment, or an
-            ``extra`` key that a variant also sets.
+        ValueError: ``episodes`` or ``demand_episodes`` < 1, an unknown experiment, an
+            ``extra`` key that a variant also sets, or a name of ``variant_names`` that none
+            of the experiments has (listing theirs).
     """
     demand_episodes = episodes if demand_episodes is None else demand_episodes
     for label, n in (("episodes", episodes), ("demand_episodes", demand_episodes)):
         if n < 1:
             raise ValueError(f"{label} must be >= 1, got {n}")
     extra = dict(extra or {})
+    chosen = experiments_variants(experiment_names, variant_names)
     cells = []
     for name in experiment_names:
         exp = experiment(name)
         for variant in exp.variants:
+            if variant.name not in chosen[name]:
+                continue
             clash = sorted(set(extra) & set(variant.overrides))
             if clash:
                 raise ValueError(f"override {clash} clashes with experiment {name!r}, "
@@ -100,3 +108,30 @@ def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: i
                 episode_seed(base_seed, i), {**variant.overrides, **extra}, extra)
             for i in range(max(episodes, demand_episodes)) for exp, variant in cells
             if i < count[exp.name] for planner in planner_names]
+
+
+def experiments_variants(experiment_names: list[str],
+                         variant_names: list[str] | None) -> dict[str, set[str]]:
+    """The variant names of each experiment that a run keeps.
+
+    Args:
+        experiment_names: experiments of the run.
+        variant_names: variants to keep (``None``: all of them).
+
+    Returns:
+        ``{experiment: names kept}``; an experiment may keep none.
+
+    Raises:
+        ValueError: an unknown experiment, or a name of ``variant_names`` that no experiment
+            of the run has (listing those they have).
+    """
+    names = {name: [v.name for v in experiment(name).variants] for name in experiment_names}
+    if variant_names is None:
+        return {name: set(v) for name, v in names.items()}
+    known = {v for vs in names.values() for v in vs}
+    unknown = [v for v in variant_names if v not in known]
+    if unknown:
+        raise ValueError(f"variant(s) {', '.join(map(repr, unknown))} not in experiments "
+                         f"{', '.join(experiment_names)}; their variants: "
+                         f"{', '.join(sorted(known))}")
+    return {name: set(vs) & set(variant_names) for name, vs in names.items()}

@@ -5,6 +5,7 @@
     python scripts/benchmark.py --planners mcts-d8,nash --experiments penetration,scaling
     python scripts/benchmark.py --backend ray --address auto            # on a Ray cluster
     python scripts/benchmark.py --suite stress --out results/stress     # the stress suite
+    python scripts/benchmark.py --experiments stress-forced --variants forced=0.1  # one cell
 
 Planners are registered names (``planners.names()``), such a name behind the safety shield
 (``ppo+shield``, ``planners.is_known``) or ``module:attribute`` factory paths;
@@ -155,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="a named experiment list: " + "; ".join(
                             f"{k}: {','.join(v)}" for k, v in SUITES.items())
                         + f" (stress: planners {','.join(STRESS_PLANNERS)} by default)")
+    parser.add_argument("--variants", type=_split,
+                        help="comma-separated variant names: run only these cells of the "
+                             "experiments (e.g. forced=0.1,delay=1.5); default: all")
     parser.add_argument("--episodes", type=int,
                         help="episodes per cell (default: what the 15-minute budget allows; "
                              f"--suite stress: {budget.STRESS_EPISODES})")
@@ -215,7 +219,8 @@ def main(argv: list[str] | None = None) -> int:
         demand_episodes = args.demand_episodes
     extra = dict(args.override)
     try:
-        jobs = make_jobs(names, args.experiments, episodes, args.seed, extra, demand_episodes)
+        jobs = make_jobs(names, args.experiments, episodes, args.seed, extra, demand_episodes,
+                         args.variants)
         for job in {(j.scenario, json.dumps(j.overrides, sort_keys=True)): j
                     for j in jobs}.values():
             make_params(job.scenario, **job.overrides)

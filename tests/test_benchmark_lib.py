@@ -102,6 +102,16 @@ def test_jobs_share_seeds_and_have_unique_keys():
         experiment("case3")
 
 
+def test_variant_names_choose_cells_and_keep_their_keys():
+    every = make_jobs(["idm"], ["stress-forced", "stress-reaction"], 2, 0)
+    some = make_jobs(["idm"], ["stress-forced", "stress-reaction"], 2, 0,
+                     variant_names=["forced=0.1", "delay=1.5"])
+    assert {j.variant for j in some} == {"forced=0.1", "delay=1.5"} and len(some) == 2 * 2
+    assert {j.key for j in some} < {j.key for j in every}
+    with pytest.raises(ValueError, match=r"'forced=0\.3'.*forced=0\.05"):
+        make_jobs(["idm"], ["stress-forced"], 1, 0, variant_names=["forced=0.3"])
+
+
 def test_every_variant_is_a_valid_config():
     for exp in EXPERIMENTS.values():
         for variant in exp.variants:

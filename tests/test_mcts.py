@@ -7,10 +7,13 @@ from conftest import collides_when_held, place
 import planners
 import roundabout_env
 from planners.mcts import FIXED_RISK_OVERRIDES, MctsConfig, MctsPlanner
+from planners.rollout import nominal_step
+from planners.search import C_V_DES, agent_parts, step_value
 from planners.tree import (
     FORCED,
     SAFE,
     T_ACTION,
+    T_BASE,
     T_FLAGS,
     T_LEVEL,
     T_PARENT,
@@ -23,6 +26,7 @@ from roundabout_env.dynamics import Controls, step
 from roundabout_env.env import Snapshot
 from roundabout_env.episode import run_episode
 from roundabout_env.geometry import ENTRY_LINE, RING, SEG_LEN, seg_id
+from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety import assess
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
@@ -30,6 +34,7 @@ from roundabout_env.state import (
     COLLIDED,
     F_S,
     F_V,
+    I_IS_CAV,
     I_STAGE,
     I_STATUS,
     WorldState,
@@ -180,6 +185,52 @@ def test_pruned_nodes_never_selected_and_visits_sum():
     planner.act({}, snapshot_of(st, make_params("single", noise_model="none")))
     _check_tree(planner.last_tree)
     assert planner.last_stats["pruned_share"] > 0
+
+
+def test_every_node_holds_its_own_step_and_assessment():
+    """Default-action children below the first agent take their parent's state, step values
+    and assessment parts (search.expand); each node's must equal a fresh step and assessment
+    of its path's actions, bit for bit, and the shortcut must have been taken."""
+    env = roundabout_env.parallel_env("case2")
+    obs, _ = env.reset(seed=3)
+    planner = planners.make("mcts-d8", iterations=120)
+    planner.reset(0)
+    for _ in range(12):
+        actions = planner.act(obs, env.snapshot())
+        obs, *_ = env.step(actions)
+    snap = env.snapshot()
+    planner.act(obs, snap)
+    tree, view = planner.last_tree, planner._world
+    slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
+    n_agents = slots.size
+    assert n_agents >= 2
+    wt = ((snap.state.i[I_IS_CAV] == 1) & (snap.state.i[I_STATUS] == ACTIVE)).astype(float)
+    ints = tree.ints
+    shared = checked = 0
+    for c in range(1, tree.n_nodes):
+        k = (ints[T_LEVEL, c] - 1) % n_agents
+        base = ints[T_BASE, ints[T_PARENT, c]]
+        path = np.full(n_agents, -1, dtype=np.int64)
+        node = c
+        for a in range(k, -1, -1):
+            path[a] = ints[T_ACTION, node]
+            node = ints[T_PARENT, node]
+        f, i = tree.sf[base].copy(), tree.si[base].copy()
+        nominal_step(f, i, tree.st[base], tree.default[base], slots, path, *view.geo,
+                     view.kp_nominal, view.levels)
+        values, idx, out, veh = step_value(
+            tree.sf[base], tree.si[base], f, i, tree.st[base] + view.kp_nominal[P_DT],
+            *view.geo, view.kp_nominal, view.sp, view.horizon, view.w, view.cfg[C_V_DES],
+            slots, wt, view.credit)
+        parts = np.empty((n_agents, 2))
+        agent_parts(idx, out, veh, slots, parts)
+        assert np.array_equal(tree.reward[c], values)
+        assert np.array_equal(tree.parts[c], parts, equal_nan=True)
+        if k < n_agents - 1:  # a step-closing node's state has had its rules applied
+            assert np.array_equal(tree.sf[c], f) and np.array_equal(tree.si[c], i)
+        shared += k > 0 and path[k] == tree.default[base, slots[k]]
+        checked += 1
+    assert checked > 50 and shared > 10
 
 
 @pytest.mark.parametrize(("name", "mode"), [("mcts-d8", "joint"), ("mcts-baseline", "joint"),
