@@ -12,7 +12,9 @@ One iteration (:func:`iterate`):
    one ``step_kernel`` step from the node's base state with the actions already fixed in
    this step for the earlier agents, this action for the node's agent and the default
    actions for the later agents, HDVs on their nominal IDM (noise off); then
-   ``assess_kernel`` on the new state. The child is ``SAFE`` when its agent passes all of
+   ``assess_kernel`` on the new state (a default-action child below a step's first agent
+   reaches its parent's state and shares its step and assessment, :func:`expand`). The
+   child is ``SAFE`` when its agent passes all of
    ``Q_cc <= Q_th_cc``, ``Q_ch <= Q_th_ch`` and ``d_c2b > c2b_min``, and the step does not
    take it past a yield point whose gap the simulator's gap acceptance refuses (a project
    rule: the paper's thresholds alone let a CAV force its way into the ring, since the

@@ -15,6 +15,7 @@ against the circulating flow, with the HCM curves.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -275,7 +276,9 @@ def draw_all(out_dir: Path, jobs: Sequence[Job], store: Store) -> list[Path]:
     planners = list(dict.fromkeys(j.planner for j in jobs))
     written: list[Path] = []
     for name in dict.fromkeys(j.experiment for j in jobs):
-        exp = EXPERIMENTS[name]
+        present = {j.variant for j in jobs if j.experiment == name}  # all, or --variants
+        exp = dataclasses.replace(EXPERIMENTS[name], variants=tuple(
+            v for v in EXPERIMENTS[name].variants if v.name in present))
         exp_cells = {c: js for c, js in by_cell.items() if c[1] == name}
         if not exp.is_sweep:
             by_planner = {p: _ok(exp_cells[(p, name, exp.variants[0].name)], store)

@@ -131,6 +131,20 @@ def test_stress_suite_runs_its_cells_at_two_episode_counts(tmp_path):
     assert all(row["throughput_veh_h"] and row["min_ttc_median"] for row in rows)
 
 
+def test_chosen_variants_run_alone_and_draw_their_figures(tmp_path):
+    run(tmp_path, "--experiments", "stress-forced,stress-reaction", "--variants",
+        "forced=0,forced=0.1,delay=1.5", "--planners", "idm", "--episodes", "1", *SHORT,
+        "--no-gif")
+    assert {(r["experiment"], r["variant"]) for r in records(tmp_path)} == {
+        ("stress-forced", "forced=0"), ("stress-forced", "forced=0.1"),
+        ("stress-reaction", "delay=1.5")}
+    assert len(summary(tmp_path)) == 3
+    assert (tmp_path / "figures" / "stress-forced.png").is_file()
+    assert (tmp_path / "figures" / "velocity_stress-reaction.png").is_file()  # one cell
+    with pytest.raises(SystemExit):
+        _main()(["--out", str(tmp_path), "--experiments", "case2", "--variants", "forced=0"])
+
+
 def test_stress_suite_defaults_and_exclusive_experiments(tmp_path, capsys):
     main = _main()
     assert main(["--out", str(tmp_path), "--suite", "stress", "--report-only", "--no-figures",
