@@ -76,14 +76,14 @@ def make_jobs(planner_names: list[str], experiment_names: list[str], episodes: i
         demand_episodes: episodes per cell of the experiments on the ``demand`` preset
             (``None``: ``episodes``). Episode ``i`` has the same seed in every cell, so the
             cells with fewer episodes share the first seeds of the others.
-        variant_names: only the variants of these names (``None``: every variant); a
-            variant keeps its name, key and seeds, so a later run of the whole experiment
-            into the same directory reuses its episodes.
+        variant_names: only the variants of these names (``None``: every variant); each
+            experiment must have one of them. A variant keeps its name, key and seeds, so a
+            later run of the whole experiment into the same directory reuses its episodes.
 
     Raises:
         ValueError: ``episodes`` or ``demand_episodes`` < 1, an unknown experiment, an
-            ``extra`` key that a variant also sets, or a name of ``variant_names`` that none
-            of the experiments has (listing theirs).
+            ``extra`` key that a variant also sets, or ``variant_names`` that name a variant
+            of none of the experiments or none of an experiment's (listing theirs).
     """
     demand_episodes = episodes if demand_episodes is None else demand_episodes
     for label, n in (("episodes", episodes), ("demand_episodes", demand_episodes)):
@@ -119,11 +119,11 @@ def experiments_variants(experiment_names: list[str],
         variant_names: variants to keep (``None``: all of them).
 
     Returns:
-        ``{experiment: names kept}``; an experiment may keep none.
+        ``{experiment: names kept}``.
 
     Raises:
-        ValueError: an unknown experiment, or a name of ``variant_names`` that no experiment
-            of the run has (listing those they have).
+        ValueError: an unknown experiment, a name of ``variant_names`` that no experiment of
+            the run has, or an experiment that keeps none of its variants (listing them).
     """
     names = {name: [v.name for v in experiment(name).variants] for name in experiment_names}
     if variant_names is None:
@@ -134,4 +134,10 @@ def experiments_variants(experiment_names: list[str],
         raise ValueError(f"variant(s) {', '.join(map(repr, unknown))} not in experiments "
                          f"{', '.join(experiment_names)}; their variants: "
                          f"{', '.join(sorted(known))}")
-    return {name: set(vs) & set(variant_names) for name, vs in names.items()}
+    kept = {name: set(vs) & set(variant_names) for name, vs in names.items()}
+    for name, vs in kept.items():
+        if not vs:
+            raise ValueError(f"experiment {name!r} has none of the variants "
+                             f"{', '.join(variant_names)}; its variants: "
+                             f"{', '.join(names[name])}")
+    return kept

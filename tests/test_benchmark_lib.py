@@ -110,6 +110,8 @@ def test_variant_names_choose_cells_and_keep_their_keys():
     assert {j.key for j in some} < {j.key for j in every}
     with pytest.raises(ValueError, match=r"'forced=0\.3'.*forced=0\.05"):
         make_jobs(["idm"], ["stress-forced"], 1, 0, variant_names=["forced=0.3"])
+    with pytest.raises(ValueError, match=r"'case2' has none of the variants forced=0\.1"):
+        make_jobs(["idm"], ["case2", "stress-forced"], 1, 0, variant_names=["forced=0.1"])
 
 
 def test_every_variant_is_a_valid_config():
