@@ -11,9 +11,10 @@ it: one nominal step with that action and every other CAV on its default action,
 agent's verdict from ``safety.assess_kernel`` and the yield rule (``search.agent_risk``).
 Unsafe actions are pruned for that agent at that node; when all of an agent's candidates are
 unsafe, the least risky by ``search.held_risk`` (with the same tolerance towards the default
-action) is ``FORCED``. Rollouts, values (each agent's statistics hold the returns of its own
-credit), backup discounting and the decision (most visited admissible action of each agent
-at the root) follow ``planners.search``.
+action, and the ``HARD`` ones only if all are, ``search.soft_first``) is ``FORCED``.
+Rollouts, values (each agent's statistics hold the returns of its own credit), backup
+discounting and the decision (most visited admissible action of each agent at the root)
+follow ``planners.search``.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from planners.rollout import any_scored_active, nominal_step, state_rules
+from planners.rollout import any_scored_active, nominal_step, passes_refused_gap, state_rules
 from planners.search import (
     C_ALPHA_PW,
     C_C_PW,
@@ -41,11 +42,13 @@ from planners.search import (
     evaluate,
     held_risk,
     least_risky,
+    soft_first,
     step_value,
     widening_limit,
 )
 from planners.tree import (
     FORCED,
+    HARD,
     N_ACTIONS,
     SAFE,
     T_BASE,
@@ -59,7 +62,7 @@ from planners.tree import (
 )
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety.assessment import assess_kernel
-from roundabout_env.state import I_COMMITTED, I_STATUS
+from roundabout_env.state import COLLIDED, I_STATUS, OFFROAD
 
 UNCHECKED = 0
 """Arm flag: not validated yet."""
@@ -76,8 +79,8 @@ class ArmStats:
     Attributes:
         stats: ``[M, A, 15, 3]`` float64: visits, summed return and one-step risk score
             (kept for inspection) per action.
-        flags: ``[M, A, 15]`` int64: :data:`UNCHECKED`, ``SAFE``, :data:`UNSAFE`, ``FORCED``
-            bits, indexed by action.
+        flags: ``[M, A, 15]`` int64: :data:`UNCHECKED`, ``SAFE``, :data:`UNSAFE`, ``FORCED``,
+            ``HARD`` bits, indexed by action.
         cand: ``[M, A, 15]`` int64 candidate actions in prior order.
         n_cand: ``[M, A]`` int64 candidate counts (-1: not computed yet).
         joint: ``[M, A]`` int64 joint action that leads to each node.
@@ -132,9 +135,11 @@ def _check_arm(x: int, k: int, a: int, flags: np.ndarray, stats: np.ndarray, sf:
     idx, out, veh, _ = assess_kernel(f, i, st[x] + kp[P_DT], seg, merge_theta, diverge_theta,
                                      conflicts, drivable, fillets, ring_radius, kp, sp, horizon)
     slot = slots[k]
-    forced_entry = refused[x, slot] == 1 and i[I_COMMITTED, slot] == 1
+    forced_entry = passes_refused_gap(refused[x, slot], f, i, seg, slot, -levels[0])
     safe, risk = agent_risk(slot, idx, out, veh, sp, i[I_STATUS, slot], forced_entry)
     flags[x, k, a] = SAFE if safe else UNSAFE
+    if forced_entry or i[I_STATUS, slot] in (COLLIDED, OFFROAD):
+        flags[x, k, a] |= HARD
     stats[x, k, a, A_RISK] = risk
     counts[K_EXPANDED] += 1
     if not safe:
@@ -205,7 +210,7 @@ def _select_arm(x: int, k: int, e_exp: float, explore: bool, arms_stats: np.ndar
         risks[m] = held_risk(x, k, arms_cand[x, k, m], others, sf, si, st, default, seg,
                              merge_theta, diverge_theta, conflicts, drivable, fillets,
                              ring_radius, kp, sp, horizon, levels, slots, int(cfg[C_D_MAX]))
-    best = arms_cand[x, k, least_risky(risks)]
+    best = arms_cand[x, k, least_risky(soft_first(risks, arms_flags[x, k, arms_cand[x, k, :n]]))]
     arms_flags[x, k, best] |= FORCED
     return best
 

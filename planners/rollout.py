@@ -22,6 +22,8 @@ speed, so they score ``Q_eff``, ``Q_comfort``, ``Q_lane`` and the crash / off-ro
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -34,10 +36,10 @@ from roundabout_env.dynamics import (
     step_kernel,
     step_kernel_into,
 )
-from roundabout_env.hdv import gap_accepted
+from roundabout_env.hdv import gap_accepted, yield_distance
 from roundabout_env.kernel_params import P_DT, P_LEN, P_WID
 from roundabout_env.rewards import components_kernel, credits_kernel
-from roundabout_env.state import ACTIVE, I_COMMITTED, I_IS_CAV, I_STATUS
+from roundabout_env.state import ACTIVE, F_V, I_COMMITTED, I_IS_CAV, I_STATUS
 
 V_METHOD, V_LAMBDA, V_W_COALITION, V_FLOOR = range(4)
 """Entries of the value configuration ``vc``: credit method code (or :data:`VALUE_TEAM`),
@@ -75,6 +77,36 @@ def yield_refusals(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta
         if ins[I_STATUS, v] == ACTIVE and ins[I_IS_CAV, v] == 1 and ins[I_COMMITTED, v] == 0 \
                 and not gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v):
             out[v] = 1
+
+
+@njit(cache=True)
+def passes_refused_gap(refused: int, fs: np.ndarray, ins: np.ndarray, seg: np.ndarray,
+                       slot: int, brake: float) -> bool:
+    """Whether a step took the CAV in ``slot`` past a yield point whose gap was refused.
+
+    The search's yield rule. ``refused`` is :func:`yield_refusals`'s entry of the CAV at the
+    step's start (1: the gap at its next yield point was refused); ``fs``, ``ins`` are the
+    state after the step. The rule is broken when the gap was refused and the CAV is now
+    committed to that yield point, or can no longer stop short of it braking at ``brake``
+    (the action set's hardest braking [m/s^2]; its centre would reach the point,
+    ``v^2 / (2 brake) >= d``): past that point of no return it crosses the line a step or
+    more later, against a gap it had been refused.
+
+    Args:
+        refused: 1 if the CAV's gap was refused at the step's start, else 0.
+        fs: ``[N_FLOAT, V]`` float state after the step.
+        ins: ``[N_INT, V]`` int state after the step.
+        seg: segment table.
+        slot: the CAV's vehicle slot.
+        brake: hardest braking of the action set, positive [m/s^2].
+    """
+    if refused != 1:
+        return False
+    if ins[I_COMMITTED, slot] == 1:
+        return True
+    d = yield_distance(fs, ins, seg, slot)
+    v = fs[F_V, slot]
+    return not math.isnan(d) and v * v >= 2.0 * brake * d
 
 
 @njit(cache=True)

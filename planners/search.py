@@ -15,14 +15,16 @@ One iteration (:func:`iterate`):
    ``assess_kernel`` on the new state (a default-action child below a step's first agent
    reaches its parent's state and shares its step and assessment, :func:`expand`). The
    child is ``SAFE`` when its agent passes all of
-   ``Q_cc <= Q_th_cc``, ``Q_ch <= Q_th_ch`` and ``d_c2b > c2b_min``, and the step does not
-   take it past a yield point whose gap the simulator's gap acceptance refuses (a project
-   rule: the paper's thresholds alone let a CAV force its way into the ring, since the
-   nominal HDVs brake for a committed vehicle; see ``planners.rollout.yield_refusals``).
+   ``Q_cc <= Q_th_cc``, ``Q_ch <= Q_th_ch`` and ``d_c2b > c2b_min``, and the step neither
+   takes it past a yield point whose gap the simulator's gap acceptance refused at the
+   step's start nor leaves it unable to stop short of that point (a project rule: the
+   paper's thresholds alone let a CAV force its way into the ring, since the nominal HDVs
+   brake for a committed vehicle; ``planners.rollout.passes_refused_gap``).
    An unsafe child is pruned for its agent: never selected, never backed up, and the
    iteration goes on at the same node. When every candidate of a node is unsafe, its agent
-   has no safe action there: its least risky one is ``FORCED`` (admissible) and the search
-   goes on below it for the other agents (:func:`force_in_search`); the agent's own choice
+   has no safe action there: its least risky one (among those that neither crash nor break
+   the yield rule, if any: ``HARD``, :func:`soft_first`) is ``FORCED`` (admissible) and the
+   search goes on below it for the other agents (:func:`force_in_search`); the agent's own choice
    one look-ahead step earlier on the path is flagged ``DOOMED``. Pruning never crosses from
    one agent to another: a doomed agent does not prune the others' actions.
 3. Rollout from the new state to the horizon ``d_max`` steps with every CAV on the default
@@ -51,6 +53,7 @@ from planners.rollout import (
     N_ACCEL,
     any_scored_active,
     nominal_step,
+    passes_refused_gap,
     rollout,
     state_rules,
     step_values,
@@ -58,6 +61,7 @@ from planners.rollout import (
 from planners.tree import (
     DOOMED,
     FORCED,
+    HARD,
     N_ACTIONS,
     SAFE,
     T_ACTION,
@@ -345,14 +349,18 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
         agent_parts(idx, out, veh, slots, parts[c])
     st[c] = t0 + dt
     if si[base][I_STATUS, slots[k]] == ACTIVE and not given_up:
-        forced_entry = refused[base, slots[k]] == 1 and i[I_COMMITTED, slots[k]] == 1
+        forced_entry = passes_refused_gap(refused[base, slots[k]], f, i, seg, slots[k],
+                                          -levels[0])
         safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slots[k]],
                                    forced_entry)
+        hard = forced_entry or i[I_STATUS, slots[k]] in (COLLIDED, OFFROAD)
     else:
-        safe, risk = True, 0.0
+        safe, risk, hard = True, 0.0, False
     value0[c] = reward[c]
     floats[T_RISK, c] = risk
     flags = FORCED if given_up else SAFE if safe else 0
+    if hard:
+        flags |= HARD
     closes_step = k == n_agents - 1
     if closes_step:
         ints[T_BASE, c] = c
@@ -450,8 +458,9 @@ def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarr
     """The agent of ``x`` has no safe action: force its least risky one; return that child.
 
     Every candidate of ``x`` is expanded and unsafe. The one-step risk ``T_RISK`` ranks them,
-    with the tolerance towards the default action of :func:`least_risky` (the decision
-    re-ranks the first look-ahead step's by :func:`held_risk`). The forced child is
+    the ``HARD`` ones last (:func:`soft_first`), with the tolerance towards the default
+    action of :func:`least_risky` (the decision re-ranks the first look-ahead step's by
+    :func:`held_risk`). The forced child is
     evaluated and searched on for the other agents; below it the agent is given up
     (``T_GIVEN_UP``: its default action, not validated again), and its own choice one
     look-ahead step earlier on ``path`` is flagged ``DOOMED`` (it led here).
@@ -462,7 +471,7 @@ def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarr
     risks = np.empty(n)
     for m in range(n):
         risks[m] = floats[T_RISK, children[x, m]]
-    c = children[x, least_risky(risks)]  # children are in prior order
+    c = children[x, least_risky(soft_first(risks, ints[T_FLAGS, children[x, :n]]))]
     ints[T_FLAGS, c] |= FORCED
     ints[T_GIVEN_UP, c] |= 1 << (lvl % n_agents)
     if lvl >= n_agents:
@@ -525,9 +534,10 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, childr
                       horizon: int, levels: np.ndarray, slots: np.ndarray, d_max: int) -> int:
     """Flag the least risky child of ``x`` ``FORCED``; return it (every child is unsafe).
 
-    Least risky by :func:`held_risk`, within a tolerance of ``FALLBACK_TOLERANCE`` times the
-    least risk: among the children that close, the first in prior order (the default action
-    first). Two stopped vehicles close to each other are each least at risk standing still,
+    Least risky by :func:`held_risk` among the children that are not ``HARD`` (all of them
+    if every one is, :func:`soft_first`), within a tolerance of ``FALLBACK_TOLERANCE`` times
+    the least risk: among the children that close, the first in prior order (the default
+    action first). Two stopped vehicles close to each other are each least at risk standing still,
     so a strict minimum would hold them there for ever; the default action resolves who goes
     first by the priority rules.
     """
@@ -539,9 +549,28 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, childr
                              default, seg, merge_theta, diverge_theta, conflicts, drivable,
                              fillets, ring_radius, kp_nominal, sp, horizon, levels, slots,
                              d_max)
-    best = children[x, least_risky(risks)]  # children are in prior order
+    best = children[x, least_risky(soft_first(risks, ints[T_FLAGS, children[x, :n]]))]
     ints[T_FLAGS, best] |= FORCED
     return best
+
+
+@njit(cache=True)
+def soft_first(risks: np.ndarray, flags: np.ndarray) -> np.ndarray:
+    """``risks`` with the ``HARD`` candidates' set to infinity, unless every one is ``HARD``.
+
+    An agent with no safe action avoids a crash, leaving the road and passing a refused gap
+    before it weighs the risks of the rest: held over the horizon, entering against a
+    refused gap can score less than standing at the yield line in a passing car's zone,
+    since the nominal drivers yield to a committed car and the world's may not in time.
+
+    Args:
+        risks: ``[n]`` risk scores of the candidates, in prior order.
+        flags: ``[n]`` their tree flags.
+    """
+    soft = (flags & HARD) == 0
+    if not soft.any():
+        return risks
+    return np.where(soft, risks, np.inf)
 
 
 @njit(cache=True)

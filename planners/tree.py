@@ -17,7 +17,8 @@ Rows of ``ints`` (``[N_INT_ROWS, M]`` int64):
   when it closes a joint action, else its parent's ``T_BASE``).
 - ``T_N_CHILDREN``: children expanded so far (in ``children[node, :n]``).
 - ``T_N_CAND``: candidate actions (in prior order in ``cand[node, :n]``).
-- ``T_FLAGS``: bits :data:`SAFE`, :data:`DOOMED`, :data:`FORCED`, :data:`TERMINAL`.
+- ``T_FLAGS``: bits :data:`SAFE`, :data:`DOOMED`, :data:`FORCED`, :data:`TERMINAL`,
+  :data:`HARD`.
 - ``T_GIVEN_UP``: bitmask of the planned agents (bit ``k``: agent ``k``) forced on the path
   from the root to the node, the node included; such an agent is not validated again below
   (one candidate, its default action, ``FORCED``).
@@ -71,6 +72,10 @@ parent; admissible, so the search goes on for the other agents (and the planner 
 action rather than nothing)."""
 TERMINAL = 8
 """Flag: no planned agent is left on the road after the node's step."""
+HARD = 16
+"""Flag: the node's step crashed its agent, took it off the road, or took it past a yield
+point whose gap was refused (``planners.rollout.passes_refused_gap``); the fallbacks of an
+agent with no safe action take such an action only when every candidate is one."""
 
 
 @dataclass

@@ -262,7 +262,7 @@ def stream_distances(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray,
 
 
 @njit(cache=True, inline="always")
-def _yield_distance(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, v: int) -> float:
+def yield_distance(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, v: int) -> float:
     """Centre distance to the vehicle's next yield point, ``nan`` if it has none [m]."""
     if ins[I_COMMITTED, v] == 1:
         return math.nan
@@ -535,7 +535,7 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
                 v_emergency = fs[F_V, j]
     # (c) Stop line while the gap is refused.
     commit = 0
-    d_yield = _yield_distance(fs, ins, seg, v)
+    d_yield = yield_distance(fs, ins, seg, v)
     if not math.isnan(d_yield) and d_yield <= look:
         speed = fs[F_V, v]
         if gap_accepted(fs, ins, conflicts, kp, d_major, d_minor, v) and \

@@ -7,10 +7,11 @@ from conftest import collides_when_held, place
 import planners
 import roundabout_env
 from planners.mcts import FIXED_RISK_OVERRIDES, MctsConfig, MctsPlanner
-from planners.rollout import nominal_step
-from planners.search import C_V_DES, agent_parts, step_value
+from planners.rollout import nominal_step, passes_refused_gap, yield_refusals
+from planners.search import C_V_DES, agent_parts, least_risky, soft_first, step_value
 from planners.tree import (
     FORCED,
+    HARD,
     SAFE,
     T_ACTION,
     T_BASE,
@@ -34,6 +35,7 @@ from roundabout_env.state import (
     COLLIDED,
     F_S,
     F_V,
+    I_COMMITTED,
     I_IS_CAV,
     I_STAGE,
     I_STATUS,
@@ -106,6 +108,58 @@ def test_yields_to_a_fast_circulating_vehicle(single, mode):
     assert entered
     before_line = [w.f[F_V, 0] for w in history if w.i[I_STAGE, 0] == ENTRY_LINE]
     assert min(before_line) < 3.5  # it braked (from 4 m/s) to let the vehicle pass
+
+
+def test_the_yield_rule_holds_past_the_point_of_no_return(single):
+    """Hand-computed: 5 m before the line the action set's 3 m/s^2 stop it from below
+    sqrt(2 * 3 * 5) = 5.48 m/s; a refused gap and that speed or more break the rule."""
+    geo = single.geometry
+    st = yield_scene(single, to_yield=5.0, speed=5.0)
+    assert not passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0)  # 4.17 m to stop
+    st.f[F_V, 0] = 5.5
+    assert passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0)  # 5.04 m to stop
+    assert not passes_refused_gap(0, st.f, st.i, geo.seg, 0, 3.0)  # the gap was accepted
+    assert not passes_refused_gap(1, st.f, st.i, geo.seg, 1, 3.0)  # outer ring: no yield point
+    st.f[F_V, 0] = 0.0
+    st.i[I_COMMITTED, 0] = 1
+    assert passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0)  # committed to the refused gap
+
+
+def test_no_safe_node_passes_a_refused_gap(single):
+    """Every SAFE node's agent, where its gap was refused at the step's start, is still able
+    to stop short of the yield line after the step (search.expand's yield rule)."""
+    st = yield_scene(single, to_yield=7.0, speed=5.5)
+    geo = single.geometry
+    refused = np.zeros(st.n, dtype=np.int64)
+    yield_refusals(st.f, st.i, geo.seg, geo.merge_theta, geo.diverge_theta, geo.conflicts,
+                   geo.ring_radius, MctsPlanner()._view(single).kp_nominal, refused)
+    assert refused[0] == 1  # the scene's gap is refused
+    planner = planners.make("mcts-d8", iterations=200)
+    planner.reset(0)
+    planner.act({}, snapshot_of(st, single))
+    tree = planner.last_tree
+    ints, brake = tree.ints, 3.0
+    line = geo.seg[seg_id(ENTRY_LINE, 0, 1), SEG_LEN]
+    checked = 0
+    for c in range(1, tree.n_nodes):
+        base = ints[T_BASE, ints[T_PARENT, c]]
+        if ints[T_FLAGS, c] & SAFE and tree.refused[base, 0] == 1 and \
+                tree.si[base][I_STATUS, 0] == ACTIVE:
+            assert tree.si[c][I_COMMITTED, 0] == 0 and tree.si[c][I_STAGE, 0] == ENTRY_LINE
+            assert tree.sf[c][F_V, 0] ** 2 < 2.0 * brake * (line - tree.sf[c][F_S, 0])
+            checked += 1
+    pruned_accel = [c for c in range(1, tree.n_nodes) if ints[T_PARENT, c] == 0
+                    and not ints[T_FLAGS, c] & SAFE and accel_level(ints[T_ACTION, c]) >= 3]
+    assert checked > 10 and pruned_accel
+
+
+def test_the_fallback_avoids_hard_candidates_while_it_has_others():
+    """An agent with no safe action weighs crashes and refused gaps passed last."""
+    risks = np.array([0.9, 2.0, 0.1])
+    soft = soft_first(risks, np.array([0, 0, HARD]))
+    assert np.array_equal(soft, [0.9, 2.0, np.inf]) and least_risky(soft) == 0
+    every = soft_first(risks, np.array([HARD, HARD, HARD]))
+    assert np.array_equal(every, risks) and least_risky(every) == 2
 
 
 def test_accelerates_on_a_free_road(single):
