@@ -8,13 +8,17 @@ order; for CAV ``k`` the shield
 1. maps the proposal to its discrete action (continuous ``(a, phi_dot, delta)``: the nearest
    acceleration level and the rounded lane change; the heading rate is not judged, the
    check steers with the lane keeper);
-2. validates it exactly as the MCTS validates a child at expansion
-   (``planners.search.expand``): one ``nominal_step`` from the snapshot with the final
-   actions of CAVs ``0 .. k-1``, this action for ``k`` and the default actions
-   (``state_rules``) for the later CAVs, HDVs on their nominal IDM; then ``assess_kernel``
-   and ``agent_risk`` (``Q_cc <= Q_th_cc``, ``Q_ch <= Q_th_ch``, ``d_c2b > c2b_min``) and
-   the yield rule (a step that commits the CAV to a gap the gap acceptance refuses is
-   unsafe). The proposal must also be one of the MCTS's candidates (``candidate_count``:
+2. validates it as the MCTS validates a child at expansion (``planners.search.expand``):
+   one ``nominal_step`` from the snapshot with the final actions of CAVs ``0 .. k-1``, this
+   action for ``k`` and the default actions (``state_rules``) for the later CAVs, HDVs on
+   their nominal IDM; then ``assess_kernel`` and ``agent_risk`` (``Q_cc <= Q_th_cc``,
+   ``Q_ch <= Q_th_ch``, ``d_c2b > c2b_min``) and the yield rule's commitment half (a step
+   that commits the CAV to a gap the gap acceptance refuses is unsafe). The MCTS's point of
+   no return (``planners.rollout.passes_refused_gap``: a step after which the CAV can no
+   longer stop short of a refused yield point) is not applied here; the way-out check
+   (``ShieldConfig.recovery_steps``: the default action or full braking held must neither
+   crash the CAV nor commit it to a refused gap) covers it. The proposal must also be one
+   of the MCTS's candidates (``candidate_count``:
    no lane change ``LC`` refuses, and on an entry or exit arc no acceleration above the
    default one);
 3. keeps a proposal that passes, returning the inner planner's action unchanged; else takes
