@@ -16,6 +16,7 @@ from planners.tree import (
     T_ACTION,
     T_BASE,
     T_FLAGS,
+    T_GIVEN_UP,
     T_LEVEL,
     T_PARENT,
     T_VISITS,
@@ -140,17 +141,24 @@ def test_no_safe_node_passes_a_refused_gap(single):
     tree = planner.last_tree
     ints, brake = tree.ints, 3.0
     line = geo.seg[seg_id(ENTRY_LINE, 0, 1), SEG_LEN]
-    checked = 0
+    checked = hard = 0
     for c in range(1, tree.n_nodes):
-        base = ints[T_BASE, ints[T_PARENT, c]]
+        parent = ints[T_PARENT, c]
+        base = ints[T_BASE, parent]
         if ints[T_FLAGS, c] & SAFE and tree.refused[base, 0] == 1 and \
                 tree.si[base][I_STATUS, 0] == ACTIVE:
             assert tree.si[c][I_COMMITTED, 0] == 0 and tree.si[c][I_STAGE, 0] == ENTRY_LINE
             assert tree.sf[c][F_V, 0] ** 2 < 2.0 * brake * (line - tree.sf[c][F_S, 0])
             checked += 1
+        if tree.si[base][I_STATUS, 0] == ACTIVE and ints[T_GIVEN_UP, parent] & 1 == 0:
+            # HARD marks exactly the validated steps that pass a refused gap (or crash).
+            passes = passes_refused_gap(tree.refused[base, 0], tree.sf[c], tree.si[c], geo.seg,
+                                        0, brake) or tree.si[c][I_STATUS, 0] == COLLIDED
+            assert bool(ints[T_FLAGS, c] & HARD) == passes
+            hard += passes
     pruned_accel = [c for c in range(1, tree.n_nodes) if ints[T_PARENT, c] == 0
                     and not ints[T_FLAGS, c] & SAFE and accel_level(ints[T_ACTION, c]) >= 3]
-    assert checked > 10 and pruned_accel
+    assert checked > 10 and pruned_accel and hard > 0
 
 
 def test_the_fallback_avoids_hard_candidates_while_it_has_others():
