@@ -40,6 +40,7 @@ from planners.search import (
     agent_risk,
     candidate_count,
     evaluate,
+    hard_step,
     held_risk,
     least_risky,
     soft_first,
@@ -62,7 +63,7 @@ from planners.tree import (
 )
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety.assessment import assess_kernel
-from roundabout_env.state import COLLIDED, I_STATUS, OFFROAD
+from roundabout_env.state import I_STATUS
 
 UNCHECKED = 0
 """Arm flag: not validated yet."""
@@ -138,7 +139,7 @@ def _check_arm(x: int, k: int, a: int, flags: np.ndarray, stats: np.ndarray, sf:
     forced_entry = passes_refused_gap(refused[x, slot], f, i, seg, slot, -levels[0])
     safe, risk = agent_risk(slot, idx, out, veh, sp, i[I_STATUS, slot], forced_entry)
     flags[x, k, a] = SAFE if safe else UNSAFE
-    if forced_entry or i[I_STATUS, slot] in (COLLIDED, OFFROAD):
+    if hard_step(forced_entry, i[I_STATUS, slot]):
         flags[x, k, a] |= HARD
     stats[x, k, a, A_RISK] = risk
     counts[K_EXPANDED] += 1

@@ -79,6 +79,16 @@ def yield_refusals(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta
             out[v] = 1
 
 
+@njit(cache=True, inline="always")
+def commits_to_refused_gap(refused: int, ins: np.ndarray, slot: int) -> bool:
+    """Whether a step committed the CAV in ``slot`` to a yield point whose gap was refused.
+
+    ``refused``: 1 if the gap was refused at the step's start (:func:`yield_refusals`);
+    ``ins``: the int state after the step.
+    """
+    return refused == 1 and ins[I_COMMITTED, slot] == 1
+
+
 @njit(cache=True)
 def passes_refused_gap(refused: int, fs: np.ndarray, ins: np.ndarray, seg: np.ndarray,
                        slot: int, brake: float) -> bool:
@@ -87,10 +97,10 @@ def passes_refused_gap(refused: int, fs: np.ndarray, ins: np.ndarray, seg: np.nd
     The search's yield rule. ``refused`` is :func:`yield_refusals`'s entry of the CAV at the
     step's start (1: the gap at its next yield point was refused); ``fs``, ``ins`` are the
     state after the step. The rule is broken when the gap was refused and the CAV is now
-    committed to that yield point, or can no longer stop short of it braking at ``brake``
-    (the action set's hardest braking [m/s^2]; its centre would reach the point,
-    ``v^2 / (2 brake) >= d``): past that point of no return it crosses the line a step or
-    more later, against a gap it had been refused.
+    committed to that yield point (:func:`commits_to_refused_gap`), or can no longer stop
+    short of it braking at ``brake`` (the action set's hardest braking [m/s^2]; its centre
+    would reach the point, ``v^2 / (2 brake) >= d``): past that point of no return it
+    crosses the line a step or more later, against a gap it had been refused.
 
     Args:
         refused: 1 if the CAV's gap was refused at the step's start, else 0.
@@ -100,10 +110,10 @@ def passes_refused_gap(refused: int, fs: np.ndarray, ins: np.ndarray, seg: np.nd
         slot: the CAV's vehicle slot.
         brake: hardest braking of the action set, positive [m/s^2].
     """
+    if commits_to_refused_gap(refused, ins, slot):
+        return True
     if refused != 1:
         return False
-    if ins[I_COMMITTED, slot] == 1:
-        return True
     d = yield_distance(fs, ins, seg, slot)
     v = fs[F_V, slot]
     return not math.isnan(d) and v * v >= 2.0 * brake * d

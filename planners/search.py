@@ -24,8 +24,8 @@ One iteration (:func:`iterate`):
    iteration goes on at the same node. When every candidate of a node is unsafe, its agent
    has no safe action there: its least risky one (among those that neither crash nor break
    the yield rule, if any: ``HARD``, :func:`soft_first`) is ``FORCED`` (admissible) and the
-   search goes on below it for the other agents (:func:`force_in_search`); the agent's own choice
-   one look-ahead step earlier on the path is flagged ``DOOMED``. Pruning never crosses from
+   search goes on below it for the other agents (:func:`force_in_search`); the agent's own
+   choice one look-ahead step earlier on the path is flagged ``DOOMED``. Pruning never crosses from
    one agent to another: a doomed agent does not prune the others' actions.
 3. Rollout from the new state to the horizon ``d_max`` steps with every CAV on the default
    policy and the HDVs sampled from the simulator's noise model (``planners.rollout``).
@@ -52,6 +52,7 @@ from numba import njit
 from planners.rollout import (
     N_ACCEL,
     any_scored_active,
+    commits_to_refused_gap,
     nominal_step,
     passes_refused_gap,
     rollout,
@@ -84,7 +85,7 @@ from roundabout_env.rewards import components_kernel
 from roundabout_env.safety.assessment import assess_kernel
 from roundabout_env.safety.params import S_C2B_MIN
 from roundabout_env.safety.report import ROW_Q, ROW_THRESHOLD
-from roundabout_env.state import ACTIVE, COLLIDED, I_COMMITTED, I_STAGE, I_STATUS, OFFROAD
+from roundabout_env.state import ACTIVE, COLLIDED, I_STAGE, I_STATUS, OFFROAD
 
 # Entries of the search configuration vector ``cfg``.
 C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES = range(6)
@@ -275,6 +276,16 @@ def agent_verdict(ratio: float, d_c2b: float, sp: np.ndarray, status: int,
     return safe, risk
 
 
+@njit(cache=True, inline="always")
+def hard_step(forced_entry: bool, status: int) -> bool:
+    """Whether a step crashed a CAV, took it off the road or broke the yield rule.
+
+    ``status``: the CAV's status after the step; ``forced_entry``: the step broke the yield
+    rule. Such steps are the ``HARD`` candidates of the fallbacks.
+    """
+    return forced_entry or status in (COLLIDED, OFFROAD)
+
+
 @njit(cache=True)
 def agent_parts(idx: np.ndarray, out: np.ndarray, veh: np.ndarray, slots: np.ndarray,
                 parts: np.ndarray) -> None:
@@ -353,7 +364,7 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
                                           -levels[0])
         safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slots[k]],
                                    forced_entry)
-        hard = forced_entry or i[I_STATUS, slots[k]] in (COLLIDED, OFFROAD)
+        hard = hard_step(forced_entry, i[I_STATUS, slots[k]])
     else:
         safe, risk, hard = True, 0.0, False
     value0[c] = reward[c]
@@ -460,10 +471,10 @@ def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarr
     Every candidate of ``x`` is expanded and unsafe. The one-step risk ``T_RISK`` ranks them,
     the ``HARD`` ones last (:func:`soft_first`), with the tolerance towards the default
     action of :func:`least_risky` (the decision re-ranks the first look-ahead step's by
-    :func:`held_risk`). The forced child is
-    evaluated and searched on for the other agents; below it the agent is given up
-    (``T_GIVEN_UP``: its default action, not validated again), and its own choice one
-    look-ahead step earlier on ``path`` is flagged ``DOOMED`` (it led here).
+    :func:`held_risk`). The forced child is evaluated and searched on for the other agents;
+    below it the agent is given up (``T_GIVEN_UP``: its default action, not validated
+    again), and its own choice one look-ahead step earlier on ``path`` is flagged ``DOOMED``
+    (it led here).
     """
     n_agents = slots.shape[0]
     lvl = ints[T_LEVEL, x]
@@ -513,7 +524,7 @@ def held_risk(base: int, k: int, action: int, path_actions: np.ndarray,
                      conflicts, drivable, fillets, ring_radius, kp_nominal, levels)
         t += dt
         status = i[I_STATUS, slots[k]]
-        forced_entry = refusals[slots[k]] == 1 and i[I_COMMITTED, slots[k]] == 1
+        forced_entry = commits_to_refused_gap(refusals[slots[k]], i, slots[k])
         if status != ACTIVE:
             total += agent_risk(slots[k], np.zeros((3, 0), dtype=np.int64), np.zeros((8, 0)),
                                 np.zeros((2, n_v)), sp, status, False)[1] * (d_max - m)
@@ -537,9 +548,9 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, childr
     Least risky by :func:`held_risk` among the children that are not ``HARD`` (all of them
     if every one is, :func:`soft_first`), within a tolerance of ``FALLBACK_TOLERANCE`` times
     the least risk: among the children that close, the first in prior order (the default
-    action first). Two stopped vehicles close to each other are each least at risk standing still,
-    so a strict minimum would hold them there for ever; the default action resolves who goes
-    first by the priority rules.
+    action first). Two stopped vehicles close to each other are each least at risk standing
+    still, so a strict minimum would hold them there for ever; the default action resolves
+    who goes first by the priority rules.
     """
     n = ints[T_N_CHILDREN, x]
     risks = np.empty(n)

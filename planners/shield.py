@@ -48,10 +48,11 @@ from numba import njit
 
 from planners.base import Planner
 from planners.registry import is_known, make, names
-from planners.rollout import nominal_step, state_rules
+from planners.rollout import commits_to_refused_gap, nominal_step, state_rules
 from planners.search import (
     agent_risk,
     candidate_count,
+    hard_step,
     held_risk,
     least_risky,
     order_candidates,
@@ -70,7 +71,7 @@ from roundabout_env.env import Snapshot
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety.assessment import assess_kernel
 from roundabout_env.safety.params import nominal_kernel, safety_vector
-from roundabout_env.state import ACTIVE, COLLIDED, I_COMMITTED, I_STATUS, OFFROAD
+from roundabout_env.state import ACTIVE, I_STATUS
 
 R_ACTION, R_REPLACED, R_FORCED = range(3)
 """Rows of :func:`shield_kernel`'s result."""
@@ -166,8 +167,7 @@ def passes(k: int, action: int, path: np.ndarray, f0: np.ndarray, i0: np.ndarray
                                      conflicts, drivable, fillets, ring_radius, kp, sp, horizon)
     slot = slots[k]
     status = ins[I_STATUS, slot]
-    forced_entry = refused[slot] == 1 and ins[I_COMMITTED, slot] == 1
-    if forced_entry or status in (COLLIDED, OFFROAD):
+    if hard_step(commits_to_refused_gap(refused[slot], ins, slot), status):
         return HARD_STEP
     return SAFE_STEP if agent_risk(slot, idx, out, veh, sp, status, False)[0] else RISKY_STEP
 
@@ -224,8 +224,7 @@ def recoverable(k: int, fs: np.ndarray, ins: np.ndarray, t: float, slots: np.nda
                          merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius,
                          kp, levels)
             tt += kp[P_DT]
-            if ir[I_STATUS, slot] in (COLLIDED, OFFROAD) or \
-                    (refusals[slot] == 1 and ir[I_COMMITTED, slot] == 1):
+            if hard_step(commits_to_refused_gap(refusals[slot], ir, slot), ir[I_STATUS, slot]):
                 ok = False
                 break
         if ok:
