@@ -236,7 +236,7 @@ def _new_child(x: int, joint: np.ndarray, ints: np.ndarray, floats: np.ndarray,
                fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
                kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
                levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
-               vc: np.ndarray, noise: np.ndarray) -> int:
+               vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray) -> int:
     """Create the child of ``x`` reached by ``joint``: step, values, defaults, rollout."""
     c = counts[K_NODES]
     counts[K_NODES] += 1
@@ -262,7 +262,8 @@ def _new_child(x: int, joint: np.ndarray, ints: np.ndarray, floats: np.ndarray,
                 ring_radius, kp_nominal, levels, default[c], refused[c])
     ints[T_FLAGS, c] = SAFE if any_scored_active(i, wt) else SAFE | TERMINAL
     evaluate(c, ints, reward, value0, sf, si, st, seg, merge_theta, diverge_theta, conflicts,
-             drivable, fillets, ring_radius, kp_rollout, w, slots, wt, cfg, vc, noise)
+             drivable, fillets, ring_radius, kp_rollout, w, slots, wt, cfg, vc, noise,
+             drivers)
     return c
 
 
@@ -278,7 +279,7 @@ def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, reward: np.ndarray,
                       ring_radius: np.ndarray, kp_nominal: np.ndarray, kp_rollout: np.ndarray,
                       sp: np.ndarray, horizon: int, w: np.ndarray, levels: np.ndarray,
                       slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray,
-                      noise: np.ndarray) -> None:
+                      noise: np.ndarray, drivers: np.ndarray) -> None:
     """Run ``noise.shape[0]`` decoupled iterations (module docstring)."""
     n_agents = slots.shape[0]
     d_max = int(cfg[C_D_MAX])
@@ -310,7 +311,7 @@ def iterate_decoupled(ints: np.ndarray, floats: np.ndarray, reward: np.ndarray,
                                refused, counts, arms_joint, links, seg, merge_theta,
                                diverge_theta, conflicts, drivable, fillets, ring_radius,
                                kp_nominal, kp_rollout, sp, horizon, w, levels, slots, wt, cfg,
-                               vc, noise[it])
+                               vc, noise[it], drivers[it])
                 path[n_path] = c
                 n_path += 1
                 leaf = c

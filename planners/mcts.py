@@ -25,10 +25,15 @@ Look-ahead model: inside the tree the HDVs follow their nominal IDM (noise off),
 nodes hold deterministic states and the uncertainty of the HDVs enters the safety
 validation through the assessment's covariance and ``C_ih``; in the rollouts the HDVs are
 sampled from the simulator's noise model (the lane-specific predictive distribution), with
-draws from the planner's own generator. The default policy of rollouts and of the agents
-not yet chosen is the noise-free IDM (``planners.default_policy``). The chosen subtree is not
-reused at the next decision: the world the env produces differs from the nominal node state
-(HDV noise), so the old statistics would belong to another state.
+draws from the planner's own generator. The HDVs' drivers and exits are the view's (the
+population's mean driver and a guessed exit) in the tree and, by default, in the rollouts;
+with :attr:`MctsConfig.belief` each rollout draws them from a belief over the hidden
+drivers (``planners.belief``: particles reweighted by the accelerations seen, an exit
+distribution from the position, lane and indicator), on the belief's own generator. The
+default policy of rollouts and of the agents not yet chosen is the noise-free IDM
+(``planners.default_policy``). The chosen subtree is not reused at the next decision: the
+world the env produces differs from the nominal node state (HDV noise), so the old
+statistics would belong to another state.
 
 Budget: ``iterations`` per decision (deterministic for a seed) and, optionally,
 ``time_budget_s`` (wall clock; the search stops at whichever comes first, so results then
@@ -44,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from planners.belief import BeliefConfig, DriverBelief
 from planners.decoupled import ArmStats, decide_decoupled, iterate_decoupled
 from planners.rollout import (
     N_VALUE_CFG,
@@ -52,6 +58,7 @@ from planners.rollout import (
     V_METHOD,
     V_W_COALITION,
     VALUE_TEAM,
+    no_draws,
 )
 from planners.search import (
     C_ALPHA_PW,
@@ -123,6 +130,9 @@ class MctsConfig:
     ``15 A`` more for the decision walk [-]."""
     chunk: int = 4
     """Iterations between two clock checks when a time budget is set [-]."""
+    belief: BeliefConfig | None = None
+    """Draw the HDVs' drivers and exits of every rollout from a belief
+    (``planners.belief``); ``None``: the view's mean driver and guessed exit."""
 
     def __post_init__(self) -> None:
         """Validate the fields (``ValueError`` naming the field)."""
@@ -189,6 +199,8 @@ class MctsPlanner:
         self.name = name
         self.last_stats: dict[str, float] = {}
         self._rng = np.random.default_rng(0)
+        self._belief_rng = np.random.default_rng(np.random.SeedSequence(0).spawn(1)[0])
+        self._belief: DriverBelief | None = None
         self._world: _World | None = None
         self.last_tree: Tree | None = None
         """The tree of the last search (the last agent's in ``"decentralised"`` mode); it is
@@ -196,8 +208,14 @@ class MctsPlanner:
         self._trees: dict[tuple[int, int, int], Tree] = {}
 
     def reset(self, seed: int | None = None) -> None:
-        """Reseed the look-ahead's HDV draws (same seed, same decisions)."""
+        """Reseed the look-ahead's HDV draws and forget the belief (same seed, same decisions).
+
+        The belief draws from a stream spawned from ``seed`` (``SeedSequence.spawn``),
+        independent of the rollout noise's.
+        """
         self._rng = np.random.default_rng(seed)
+        self._belief_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
+        self._belief = None
         self.last_stats = {}
 
     def _view(self, params: Params) -> _World:
@@ -243,6 +261,7 @@ class MctsPlanner:
         state = snapshot.state
         slots = np.array([snapshot.slot(a) for a in agents], dtype=np.int64)
         cav = (state.i[I_IS_CAV] == 1) & (state.i[I_STATUS] == ACTIVE)
+        self._observe(snapshot, view)
         totals = np.zeros(6)
         if self.config.mode in ("joint", "decoupled"):
             wt = cav.astype(np.float64)
@@ -270,6 +289,19 @@ class MctsPlanner:
             "forced_agents": float(np.sum(safe == 0)),
         }
         return out
+
+    def _observe(self, snapshot: Snapshot, view: _World) -> None:
+        """Update the belief with this step's view (a new belief for a new episode)."""
+        cfg = self.config.belief
+        if cfg is None:
+            return
+        belief = self._belief
+        state = snapshot.state
+        if belief is None or belief.known.shape[0] != state.n or \
+                (belief.last_t is not None and state.t <= belief.last_t):
+            belief = self._belief = DriverBelief(cfg, state.n, self._belief_rng)
+        belief.update(state, snapshot.indicators, snapshot.params, view.kp_nominal,
+                      view.levels)
 
     def _search(self, view: _World, state: Any, slots: np.ndarray, wt: np.ndarray,
                 vc: np.ndarray, start: float,
@@ -303,14 +335,16 @@ class MctsPlanner:
             n_it = min(step, cfg.iterations - done)
             shape = (n_it, cfg.d_max, 2, state.n)  # drawn per chunk: a time budget lifts
             noise = self._rng.standard_normal(shape) if cfg.rollout_noise else np.zeros(shape)
+            drivers = no_draws(n_it, state.n) if self._belief is None else \
+                self._belief.sample(n_it, state)
             if first is None:
-                first = noise[0]
+                first = noise[0], drivers[0]
             if decoupled:
                 iterate_decoupled(*rest, arms.joint, arms.links, *geo, view.kp_nominal,
                                   view.kp_rollout, view.sp, view.horizon, view.w, view.levels,
-                                  slots, wt, view.cfg, vc, noise)
+                                  slots, wt, view.cfg, vc, noise, drivers)
             else:
-                iterate(*common, noise)
+                iterate(*common, noise, drivers)
             done += n_it
             if timed and time.perf_counter() - start >= cfg.time_budget_s:
                 break
@@ -318,7 +352,7 @@ class MctsPlanner:
             result = decide_decoupled(tree.floats, *rest[4:], *geo, view.kp_nominal, view.sp,
                                       view.horizon, view.levels, slots, view.cfg)
         else:
-            result = decide(*common, first)
+            result = decide(*common, *first)
         self.last_tree = tree
         counts = tree.counts
         totals[0] += done
@@ -365,6 +399,12 @@ def mcts_baseline(**overrides: Any) -> MctsPlanner:
     """MCTS without adaptive risk evaluation (``risk_model="fixed"``, deterministic HDVs)."""
     return MctsPlanner(MctsConfig(d_max=8, risk_model="fixed", rollout_noise=False),
                        name="mcts-baseline", **overrides)
+
+
+def mcts_d8_belief(**overrides: Any) -> MctsPlanner:
+    """The proposed method with its rollouts drawn from a belief over the hidden drivers."""
+    return MctsPlanner(MctsConfig(d_max=8, belief=BeliefConfig()), name="mcts-d8-belief",
+                       **overrides)
 
 
 def mcts_d8_mode(mode: str, **overrides: Any) -> MctsPlanner:

@@ -36,10 +36,35 @@ from roundabout_env.dynamics import (
     step_kernel,
     step_kernel_into,
 )
+from roundabout_env.geometry import EXIT_ARC, RING
 from roundabout_env.hdv import gap_accepted, yield_distance
 from roundabout_env.kernel_params import P_DT, P_LEN, P_WID
 from roundabout_env.rewards import components_kernel, credits_kernel
-from roundabout_env.state import ACTIVE, F_V, I_COMMITTED, I_IS_CAV, I_STATUS
+from roundabout_env.routes import ring_exit_arc_length
+from roundabout_env.state import (
+    ACTIVE,
+    F_CRIT_GAP,
+    F_HEADWAY,
+    F_REACTION,
+    F_RING_EXIT_S,
+    F_S,
+    F_V,
+    F_V0,
+    I_ARM_OUT,
+    I_COMMITTED,
+    I_DRIVER_TYPE,
+    I_IS_CAV,
+    I_LANE,
+    I_STAGE,
+    I_STATUS,
+    I_TRAITS,
+)
+
+D_ARM_OUT, D_TYPE, D_TRAITS, D_V0, D_CRIT_GAP, D_HEADWAY, D_REACTION = range(7)
+"""Rows of a driver draw ``[N_DRAWN, V]`` (:func:`apply_draws`): exit arm (``< 0``: keep the
+state's), driver type and failure-mode bits, desired speed [m/s], critical gap [s], IDM time
+headway [s], reaction time [s] (``NaN`` desired speed: keep the state's driver)."""
+N_DRAWN = 7
 
 V_METHOD, V_LAMBDA, V_W_COALITION, V_FLOOR = range(4)
 """Entries of the value configuration ``vc``: credit method code (or :data:`VALUE_TEAM`),
@@ -133,6 +158,51 @@ def state_rules(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, merge_theta: n
                          fillets, ring_radius, kp, levels, defaults)
     yield_refusals(fs, ins, seg, merge_theta, diverge_theta, conflicts, ring_radius, kp,
                    refusals)
+
+
+def no_draws(n: int, n_vehicles: int) -> np.ndarray:
+    """``[n, N_DRAWN, V]`` driver draws that keep every vehicle as the state has it."""
+    out = np.full((n, N_DRAWN, n_vehicles), np.nan)
+    out[:, D_ARM_OUT] = -1.0
+    return out
+
+
+@njit(cache=True)
+def apply_draws(f: np.ndarray, i: np.ndarray, drawn: np.ndarray, diverge_theta: np.ndarray,
+                ring_radius: np.ndarray) -> None:
+    """Give the active HDVs of ``(f, i)`` the drivers and exits of one draw, in place.
+
+    A new exit is written to a vehicle before its exit arc only; on the ring its ring exit
+    arc length follows (``routes.ring_exit_arc_length``), on an entry lane the kernel sets it
+    at the merge.
+
+    Args:
+        f: ``[N_FLOAT, V]`` float state.
+        i: ``[N_INT, V]`` int state.
+        drawn: ``[N_DRAWN, V]`` one draw (rows ``D_*``).
+        diverge_theta: diverge angles [rad].
+        ring_radius: ring lane radii [m].
+    """
+    for v in range(f.shape[1]):
+        if i[I_IS_CAV, v] == 1 or i[I_STATUS, v] != ACTIVE:
+            continue
+        if not math.isnan(drawn[D_V0, v]):
+            f[F_V0, v] = drawn[D_V0, v]
+            f[F_CRIT_GAP, v] = drawn[D_CRIT_GAP, v]
+            f[F_HEADWAY, v] = drawn[D_HEADWAY, v]
+            f[F_REACTION, v] = drawn[D_REACTION, v]
+            i[I_DRIVER_TYPE, v] = int(drawn[D_TYPE, v])
+            i[I_TRAITS, v] = int(drawn[D_TRAITS, v])
+        arm = int(drawn[D_ARM_OUT, v])
+        stage = i[I_STAGE, v]
+        if arm < 0 or stage >= EXIT_ARC:
+            continue
+        i[I_ARM_OUT, v] = arm
+        if stage == RING:
+            lane = i[I_LANE, v]
+            radius = ring_radius[lane]
+            f[F_RING_EXIT_S, v] = ring_exit_arc_length(f[F_S, v] / radius, radius,
+                                                       diverge_theta[arm, lane])
 
 
 @njit(cache=True)
@@ -236,8 +306,9 @@ def any_scored_active(ins: np.ndarray, wt: np.ndarray) -> bool:
 
 @njit(cache=True)
 def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.ndarray,
-            seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
-            conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+            drivers: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+            diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
+            fillets: np.ndarray,
             ring_radius: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
             wt: np.ndarray, gamma: float, slots: np.ndarray, vc: np.ndarray) -> np.ndarray:
     """Discounted ``[A]`` values of ``n_steps`` steps, every CAV on the default (IDM) policy.
@@ -255,6 +326,8 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
         n_steps: steps to simulate.
         noise: ``[>= n_steps, 2, V]`` standard normal HDV noise draws (scaled by ``kp``'s
             noise model; zeros give the nominal prediction).
+        drivers: ``[N_DRAWN, V]`` the HDV drivers and exits of this rollout
+            (:func:`apply_draws`; :func:`no_draws` keeps the state's).
         seg: segment table.
         merge_theta: merge angles [rad].
         diverge_theta: diverge angles [rad].
@@ -275,6 +348,7 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
     """
     f = fs.copy()
     i = ins.copy()
+    apply_draws(f, i, drivers, diverge_theta, ring_radius)
     n_v = f.shape[1]
     draws = noise.copy()
     for v in range(n_v):  # the CAVs drive like noise-free HDVs: step_kernel's own model

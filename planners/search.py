@@ -28,7 +28,9 @@ One iteration (:func:`iterate`):
    choice one look-ahead step earlier on the path is flagged ``DOOMED``. Pruning never crosses from
    one agent to another: a doomed agent does not prune the others' actions.
 3. Rollout from the new state to the horizon ``d_max`` steps with every CAV on the default
-   policy and the HDVs sampled from the simulator's noise model (``planners.rollout``).
+   policy and the HDVs sampled from the simulator's noise model (``planners.rollout``), their
+   drivers and exits those of the iteration's driver draw (the state's own, or a sample of
+   the planner's belief, ``planners.belief``).
 4. Backup of the discounted returns along the path, one per agent (``[A]``: each agent's
    credit, ``planners.rollout.step_values``); a node adds its own agent's return. The return
    at a node of look-ahead step ``tau`` is ``r_tau + gamma * G_(tau + 1)``.
@@ -304,7 +306,7 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
            drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
            kp_nominal: np.ndarray, kp_rollout: np.ndarray, sp: np.ndarray, horizon: int,
            w: np.ndarray, levels: np.ndarray, slots: np.ndarray, wt: np.ndarray,
-           cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray) -> int:
+           cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray) -> int:
     """Expand the next candidate of node ``x``; return the child's id (module docstring).
 
     ``path_actions[:k]`` are the actions fixed for agents ``0 .. k-1`` in the node's step
@@ -387,7 +389,7 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
         return c
     grow(c, ints, cand, reward, value0, sf, si, st, default, seg, merge_theta, diverge_theta,
          conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout, w, slots, wt, cfg,
-         vc, noise)
+         vc, noise, drivers)
     return c
 
 
@@ -397,10 +399,12 @@ def grow(c: int, ints: np.ndarray, cand: np.ndarray, reward: np.ndarray, value0:
          merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
          drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
          kp_nominal: np.ndarray, kp_rollout: np.ndarray, w: np.ndarray, slots: np.ndarray,
-         wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray) -> None:
+         wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray,
+         drivers: np.ndarray) -> None:
     """Make an admissible new node ``c`` searchable: its rollout value and its candidates."""
     evaluate(c, ints, reward, value0, sf, si, st, seg, merge_theta, diverge_theta, conflicts,
-             drivable, fillets, ring_radius, kp_rollout, w, slots, wt, cfg, vc, noise)
+             drivable, fillets, ring_radius, kp_rollout, w, slots, wt, cfg, vc, noise,
+             drivers)
     n_agents = slots.shape[0]
     if ints[T_LEVEL, c] < cfg[C_D_MAX] * n_agents and (ints[T_FLAGS, c] & TERMINAL) == 0:
         set_candidates(c, ints[T_LEVEL, c] % n_agents, slots, ints[T_BASE, c], ints, cand, sf,
@@ -413,15 +417,15 @@ def evaluate(c: int, ints: np.ndarray, reward: np.ndarray, value0: np.ndarray, s
              diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
              fillets: np.ndarray, ring_radius: np.ndarray, kp_rollout: np.ndarray,
              w: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
-             vc: np.ndarray, noise: np.ndarray) -> None:
+             vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray) -> None:
     """``value0[c]``: the node's step values plus the discounted rollout to ``d_max``."""
     value0[c] = reward[c]
     if (ints[T_FLAGS, c] & TERMINAL) == 0:
         steps_done = math.floor((st[c] - st[0]) / kp_rollout[P_DT] + 0.5)
         n_roll = int(cfg[C_D_MAX]) - steps_done
         if n_roll > 0:
-            value0[c] += cfg[C_GAMMA] * rollout(sf[c], si[c], st[c], n_roll, noise, seg,
-                                                merge_theta, diverge_theta, conflicts,
+            value0[c] += cfg[C_GAMMA] * rollout(sf[c], si[c], st[c], n_roll, noise, drivers,
+                                                seg, merge_theta, diverge_theta, conflicts,
                                                 drivable, fillets, ring_radius, kp_rollout, w,
                                                 cfg[C_V_DES], wt, cfg[C_GAMMA], slots, vc)
 
@@ -465,7 +469,8 @@ def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarr
                     diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
                     fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
                     kp_rollout: np.ndarray, w: np.ndarray, slots: np.ndarray, wt: np.ndarray,
-                    cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray) -> int:
+                    cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray,
+                    drivers: np.ndarray) -> int:
     """The agent of ``x`` has no safe action: force its least risky one; return that child.
 
     Every candidate of ``x`` is expanded and unsafe. The one-step risk ``T_RISK`` ranks them,
@@ -489,7 +494,7 @@ def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarr
         ints[T_FLAGS, path[lvl - n_agents + 1]] |= DOOMED
     grow(c, ints, cand, reward, value0, sf, si, st, default, seg, merge_theta, diverge_theta,
          conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout, w, slots, wt, cfg,
-         vc, noise)
+         vc, noise, drivers)
     return c
 
 
@@ -652,8 +657,11 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
             fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
             kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
             levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
-            vc: np.ndarray, noise: np.ndarray) -> None:
-    """Run ``noise.shape[0]`` iterations (``noise[it]``: ``[d_max, 2, V]`` HDV draws).
+            vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray) -> None:
+    """Run ``noise.shape[0]`` iterations of the search.
+
+    Iteration ``it`` draws its HDV noise from ``noise[it]`` (``[d_max, 2, V]``) and the HDV
+    drivers of its rollouts from ``drivers[it]`` (``[N_DRAWN, V]``, ``rollout.apply_draws``).
 
     An unsafe expansion does not end the iteration: the selection goes on at the same node
     (the next candidate, or an admissible child), and an agent all of whose candidates turn
@@ -685,7 +693,8 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
                 c = expand(x, path_actions, ints, floats, children, cand, reward, value0, parts,
                            sf, si, st, default, refused, counts, seg, merge_theta, diverge_theta,
                            conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout,
-                           sp, horizon, w, levels, slots, wt, cfg, vc, noise[it])
+                           sp, horizon, w, levels, slots, wt, cfg, vc, noise[it],
+                           drivers[it])
                 if not admissible(ints[T_FLAGS, c]):
                     if ints[T_N_CHILDREN, x] < ints[T_N_CAND, x] or \
                             best_child(x, ints, floats, children, qbounds, 0.0) >= 0:
@@ -693,7 +702,8 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
                     c = force_in_search(x, path, ints, floats, children, cand, reward, value0,
                                         sf, si, st, default, seg, merge_theta, diverge_theta,
                                         conflicts, drivable, fillets, ring_radius, kp_nominal,
-                                        kp_rollout, w, slots, wt, cfg, vc, noise[it])
+                                        kp_rollout, w, slots, wt, cfg, vc, noise[it],
+                                        drivers[it])
                 path[n_path] = c
                 n_path += 1
                 leaf = c
@@ -718,7 +728,7 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
            fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
            kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
            levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
-           vc: np.ndarray, noise: np.ndarray) -> np.ndarray:
+           vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray) -> np.ndarray:
     """``[A]`` chosen actions and, row 1, whether each was safe (1) or forced (0).
 
     Agent by agent down the first look-ahead step: the most visited admissible child that
@@ -745,7 +755,8 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
                 c = expand(x, path_actions, ints, floats, children, cand, reward, value0, parts,
                            sf, si, st, default, refused, counts, seg, merge_theta, diverge_theta,
                            conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout,
-                           sp, horizon, w, levels, slots, wt, cfg, vc, noise)
+                           sp, horizon, w, levels, slots, wt, cfg, vc, noise,
+                           drivers)
                 if (ints[T_FLAGS, c] & SAFE) != 0:
                     best = c
                     break

@@ -105,7 +105,7 @@ def population_means(params: Params) -> PopulationDriver:
         reaction=0.5 * (h.reaction_time_min + h.reaction_time_max) + h.reaction_delay)
 
 
-def _exits_ahead(world: WorldState, params: Params, slots: np.ndarray) -> np.ndarray:
+def exits_ahead(world: WorldState, params: Params, slots: np.ndarray) -> np.ndarray:
     """``[len(slots), 4]`` the exit arms in the order each vehicle meets them on its lane.
 
     For a vehicle on an entry lane, ahead of the point where its lane merges into the ring;
@@ -133,7 +133,7 @@ def indicators(world: WorldState, params: Params, users: np.ndarray) -> np.ndarr
     slots = np.flatnonzero((world.i[I_STATUS] == ACTIVE) & (world.i[I_IS_CAV] == 0) & users
                            & (stage <= RING))
     if slots.size:
-        out[slots] = world.i[I_ARM_OUT, slots] == _exits_ahead(world, params, slots)[:, 0]
+        out[slots] = world.i[I_ARM_OUT, slots] == exits_ahead(world, params, slots)[:, 0]
     return out
 
 
@@ -149,7 +149,7 @@ def guessed_exits(world: WorldState, params: Params, showing: np.ndarray,
         slots: ``[n]`` int64 HDV slots.
     """
     stage = world.i[I_STAGE, slots]
-    ahead = _exits_ahead(world, params, slots)
+    ahead = exits_ahead(world, params, slots)
     on_entry = (stage == ENTRY_LINE) | (stage == ENTRY_ARC)
     entry_guess = np.where(world.i[I_LANE, slots] == 1, ahead[:, 1], ahead[:, 2])
     unsignalled = np.where(on_entry, entry_guess, ahead[:, 1])

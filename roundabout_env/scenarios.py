@@ -132,21 +132,38 @@ def n_agents(params: Params) -> int:
     return sc.n_cav
 
 
-def _draw_route(rng: np.random.Generator, sc: ScenarioConfig) -> int:
+def turn_shares(sc: ScenarioConfig) -> np.ndarray:
+    """``[4]`` probabilities of the turns 1 (right) .. 4 (U-turn) of a new vehicle [-]."""
     p_other = (1.0 - sc.u_turn_prob) / 3.0
-    return int(rng.choice(4, p=[p_other, p_other, p_other, sc.u_turn_prob])) + 1
+    return np.array([p_other, p_other, p_other, sc.u_turn_prob])
+
+
+def draw_route(rng: np.random.Generator, sc: ScenarioConfig) -> int:
+    """A new vehicle's turn (1 .. 4), drawn with :func:`turn_shares`."""
+    return int(rng.choice(4, p=turn_shares(sc))) + 1
 
 
 def _draw_lane_turn(rng: np.random.Generator, sc: ScenarioConfig, lane: int) -> int:
-    """A turn that uses entry lane ``lane``, with the shares of :func:`_draw_route`."""
+    """A turn that uses entry lane ``lane``, with the shares of :func:`draw_route`."""
     p_other = (1.0 - sc.u_turn_prob) / 3.0
     if lane == 1:
         return int(rng.integers(1, 3))
     return 4 if rng.random() < sc.u_turn_prob / (sc.u_turn_prob + p_other) else 3
 
 
-def _set_route(st: WorldState, v: int, arm: int, turn: int, is_cav: bool,
+def set_route(st: WorldState, v: int, arm: int, turn: int, is_cav: bool,
                rng: np.random.Generator, params: Params) -> None:
+    """Give slot ``v`` of ``st`` its route and, for an HDV, a driver drawn from ``HdvConfig``.
+
+    Args:
+        st: world state written in place.
+        v: vehicle slot.
+        arm: entry arm.
+        turn: 1 (right) .. 4 (U-turn); the exit arm is ``arm + turn`` counter-clockwise.
+        is_cav: a CAV (desired speed ``v_des``, no driver draw) or an HDV.
+        rng: generator of the draws.
+        params: world parameters.
+    """
     lane = 1 if turn <= 2 else 0
     plan = lane
     if not is_cav and lane == 0 and rng.random() < params.hdv.exit_lane_change_prob:
@@ -350,7 +367,7 @@ def _fixed_state(params: Params, rng: np.random.Generator, geo: Geometry) -> Wor
     n_entry = 0
     for v in order:
         arm = arms[n_entry % N_ARMS] if not on_ring[v] else int(rng.integers(N_ARMS))
-        _set_route(st, v, arm, _draw_route(rng, sc), is_cav[v], rng, params)
+        set_route(st, v, arm, draw_route(rng, sc), is_cav[v], rng, params)
         speed = rng.uniform(sc.start_speed_min, sc.start_speed_max)
         st.f[F_V, v] = speed
         st.i[I_STATUS, v] = ACTIVE
@@ -401,7 +418,7 @@ def _demand_state(params: Params, rng: np.random.Generator, geo: Geometry) -> Wo
     st = WorldState.empty(arms.size)
     agent = 0
     for v, src in enumerate(order):
-        _set_route(st, v, int(arms[src]), _draw_route(rng, sc), bool(is_cav[src]), rng, params)
+        set_route(st, v, int(arms[src]), draw_route(rng, sc), bool(is_cav[src]), rng, params)
         st.f[F_V, v] = rng.uniform(sc.start_speed_min, sc.start_speed_max)
         st.f[F_SPAWN_TIME, v] = times[src]
         st.i[I_STATUS, v] = WAITING
@@ -433,7 +450,7 @@ def _capacity_state(params: Params, rng: np.random.Generator, geo: Geometry) -> 
         arm = (sc.saturated_arms[0] - 1) % N_ARMS
         times = np.sort(rng.uniform(0.0, sc.time_limit, n_conf))
         for v, t in zip(range(n_pool, n_pool + n_conf), times, strict=True):
-            _set_route(st, v, arm, int(rng.integers(2, 4)), False, rng, params)
+            set_route(st, v, arm, int(rng.integers(2, 4)), False, rng, params)
             st.f[F_V, v] = rng.uniform(sc.start_speed_min, sc.start_speed_max)
             st.f[F_SPAWN_TIME, v] = t
             st.i[I_STATUS, v] = WAITING
@@ -478,7 +495,7 @@ def refill_saturated(st: WorldState, params: Params, rng: np.random.Generator) -
             st.f[F_EXIT_TIME, v] = -1.0
             st.i[I_PARTNER, v] = -1
             st.i[I_AGENT, v] = -1
-            _set_route(st, v, arm, _draw_lane_turn(rng, sc, lane), False, rng, params)
+            set_route(st, v, arm, _draw_lane_turn(rng, sc, lane), False, rng, params)
             st.f[F_V, v] = rng.uniform(sc.start_speed_min, sc.start_speed_max)
             st.f[F_SPAWN_TIME, v] = st.t
             st.i[I_STATUS, v] = WAITING

@@ -8,7 +8,9 @@ iterations per second and the pruned share where the planner records them, pinne
 core. ``--sweep`` repeats it for 1 .. ``--max-cav`` CAVs. The last line printed is JSON,
 keys with their unit. For the MCTS, ``backed_up_share_mean`` is the mean share of the
 iterations that reached a backup (an iteration ends without one only when the search's part
-of the tree is full; before per-agent pruning, one agent without a safe action stopped it).
+of the tree is full; before per-agent pruning, one agent without a safe action stopped it),
+and ``slowest_tenth`` / ``fastest_half`` the mean latency, expanded nodes, pruned share and
+forced CAVs of its slowest tenth and its fastest half of the decisions.
 
 Examples::
 
@@ -43,6 +45,7 @@ def measure(name: str, n_cav: int, n_hdv: int, decisions: int, seed: int,
     iterations: list[float] = []
     pruned: list[float] = []
     backed: list[float] = []
+    load: list[tuple[float, float, float]] = []  # expanded nodes, pruned share, forced CAVs
     warm = False
     episode = 0
     while len(times) < decisions:
@@ -65,6 +68,9 @@ def measure(name: str, n_cav: int, n_hdv: int, decisions: int, seed: int,
                     pruned.append(stats["pruned_share"])
                 if "backed_up_iterations" in stats:
                     backed.append(stats["backed_up_iterations"] / max(stats["iterations"], 1.0))
+                if "expanded" in stats:
+                    load.append((stats["expanded"], stats["pruned_share"],
+                                 stats["forced_agents"]))
             obs, *_ = env.step(actions)
         if episode > 50 * decisions:
             raise RuntimeError(f"no decision with all {n_cav} CAVs live in {episode} episodes")
@@ -80,6 +86,27 @@ def measure(name: str, n_cav: int, n_hdv: int, decisions: int, seed: int,
         out["pruned_share_mean"] = round(float(np.mean(pruned)), 4)
     if backed:
         out["backed_up_share_mean"] = round(float(np.mean(backed)), 4)
+    if load:
+        out.update(_load_by_latency(ms, np.asarray(load)))
+    return out
+
+
+def _load_by_latency(ms: np.ndarray, load: np.ndarray) -> dict[str, dict[str, float]]:
+    """The MCTS's search load in its slowest tenth and its fastest half of the decisions.
+
+    Args:
+        ms: ``[n]`` decision latencies [ms].
+        load: ``[n, 3]`` expanded nodes, pruned share and forced CAVs of each decision.
+    """
+    out = {}
+    for key, sel in (("slowest_tenth", ms >= np.percentile(ms, 90)),
+                     ("fastest_half", ms < np.percentile(ms, 50))):
+        if sel.any():
+            mean = load[sel].mean(axis=0)
+            out[key] = {"mean_ms": round(float(ms[sel].mean()), 3),
+                        "expanded_mean": round(float(mean[0]), 1),
+                        "pruned_share_mean": round(float(mean[1]), 4),
+                        "forced_agents_mean": round(float(mean[2]), 2)}
     return out
 
 
