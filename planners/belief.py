@@ -183,6 +183,9 @@ class DriverBelief:
                kp_nominal: np.ndarray, levels: np.ndarray) -> None:
         """Take in the view of the current step.
 
+        An HDV seen for the first time, or in a slot that was not active at the last view (a
+        slot the world gave to a new vehicle), gets fresh prior particles.
+
         Args:
             view: the planners' view (``Snapshot.state``).
             showing: ``[V]`` bool the indicators (``Snapshot.indicators``).
@@ -195,7 +198,8 @@ class DriverBelief:
         dt = params.dynamics.dt
         if prev is not None and abs(view.t - prev.t - dt) < 1e-9:
             self._weigh(prev, view, hdv, params, kp_nominal, levels)
-        for v in np.flatnonzero(hdv & ~self.known):
+        new = ~self.known if prev is None else ~self.known | (prev.i[I_STATUS] != ACTIVE)
+        for v in np.flatnonzero(hdv & new):  # first seen, or a slot given to a new vehicle
             self._draw_prior(view, int(v), params)
         self.exit_probs = self._exit_probs(view, showing, hdv, params)
         self._prev = view

@@ -23,6 +23,7 @@ from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.safety.params import nominal_kernel
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
+    EXITED,
     F_CRIT_GAP,
     F_HEADWAY,
     F_REACTION,
@@ -31,6 +32,7 @@ from roundabout_env.state import (
     F_V0,
     I_ARM_OUT,
     I_DRIVER_TYPE,
+    I_STATUS,
     I_TRAITS,
     WorldState,
 )
@@ -145,6 +147,21 @@ def test_the_true_driver_keeps_the_highest_weight_and_the_posterior_moves_toward
     w = np.exp(belief.log_weights[0])
     posterior_error = abs(w @ belief.particles[:, D_V0, 0] / w.sum() - 8.5)
     assert posterior_error < 0.5 * prior_error
+
+
+def test_a_slot_given_to_a_new_vehicle_starts_from_the_prior_again():
+    world, params = _world(ENTRY_LINE, 1, 5.0)
+    belief, levels = _belief(world, params, [False], n_particles=8)
+    kp = nominal_kernel(params)
+    old = belief.particles[:, D_V0, 0].copy()
+    belief.log_weights[0] = -np.arange(8.0)
+    gone = WorldState(world.f.copy(), world.i.copy(), world.t + params.dynamics.dt)
+    gone.i[I_STATUS, 0] = EXITED
+    belief.update(gone, np.array([False]), params, kp, levels)
+    back = WorldState(world.f.copy(), world.i.copy(), gone.t + params.dynamics.dt)
+    belief.update(back, np.array([False]), params, kp, levels)
+    assert np.all(belief.log_weights[0] == 0.0)
+    assert not np.array_equal(belief.particles[:, D_V0, 0], old)
 
 
 def test_apply_draws_sets_drivers_and_exits_and_leaves_cavs_and_exit_arcs_alone():
