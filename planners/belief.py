@@ -50,7 +50,7 @@ from planners.rollout import (
 )
 from roundabout_env.boundary import exits_ahead
 from roundabout_env.config import Params
-from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_ARC, RING
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_ARC, N_ARMS, RING
 from roundabout_env.hdv import noise_scales
 from roundabout_env.kernel_params import P_SIG_A
 from roundabout_env.scenarios import draw_route, set_route, turn_shares
@@ -73,7 +73,6 @@ from roundabout_env.state import (
     WorldState,
 )
 
-N_ARMS = 4
 SIGMA_FLOOR = 0.05
 """Least acceleration noise scale of the likelihood, for a world without noise [m/s^2]."""
 
@@ -265,11 +264,10 @@ class DriverBelief:
             return out
         arms = np.arange(N_ARMS)
         arm_in = view.i[I_ARM_IN, slots]
-        turn = (arms[None, :] - arm_in[:, None] - 1) % N_ARMS + 1
-        p = turn_shares(params.scenario)[turn - 1]
+        turn = _turn(arms[None, :], arm_in[:, None])
         nxt = exits_ahead(view, params, slots)[:, 0]
-        next_turn = (nxt - arm_in - 1) % N_ARMS + 1
-        p = np.where(turn >= next_turn[:, None], p, 0.0)
+        not_passed = turn >= _turn(nxt, arm_in)[:, None]
+        p = np.where(not_passed, turn_shares(params.scenario)[turn - 1], 0.0)
         lane = view.i[I_LANE, slots][:, None]
         stage = view.i[I_STAGE, slots][:, None]
         right = turn <= 2
@@ -284,10 +282,15 @@ class DriverBelief:
         reliability = params.observation.indicator_reliability
         p = p * np.where(shows, is_next, np.where(is_next, 1.0 - reliability, 1.0))
         total = p.sum(axis=1, keepdims=True)
-        fallback = np.where(shows, is_next, turn >= next_turn[:, None]).astype(float)
+        fallback = np.where(shows, is_next, not_passed).astype(float)
         p = np.where(total > 0, p, fallback)
         out[slots] = p / p.sum(axis=1, keepdims=True)
         return out
+
+
+def _turn(arm_out: np.ndarray, arm_in: np.ndarray) -> np.ndarray:
+    """The turn (1 right .. 4 U-turn) from ``arm_in`` to ``arm_out`` (``scenarios.set_route``)."""
+    return (arm_out - arm_in - 1) % N_ARMS + 1
 
 
 def _categorical(rng: np.random.Generator, probs: np.ndarray, n: int) -> np.ndarray:
