@@ -8,10 +8,11 @@ horizon, but an agent's statistics mix the outcomes of the others' exploration.
 
 Safety: an agent's action at a node is validated lazily, the first time the agent considers
 it: one nominal step with that action and every other CAV on its default action, then the
-agent's verdict from ``safety.assess_kernel`` and the yield rule (``search.agent_risk``).
+agent's verdict from its own pairs and C2B distance and the yield rule
+(``search.assessed_risk``, the ``search.agent_risk`` of ``safety.assess_kernel``).
 Unsafe actions are pruned for that agent at that node; when all of an agent's candidates are
 unsafe, the least risky by ``search.held_risk`` (with the same tolerance towards the default
-action, and the ``HARD`` ones only if all are, ``search.soft_first``) is ``FORCED``.
+action, and the ``HARD`` ones only if all are: ``search.held_risks``) is ``FORCED``.
 Rollouts, values (each agent's statistics hold the returns of its own credit), backup
 discounting and the decision (most visited admissible action of each agent at the root)
 follow ``planners.search``.
@@ -37,13 +38,12 @@ from planners.search import (
     K_ITERATIONS,
     K_NODES,
     K_UNSAFE,
-    agent_risk,
+    assessed_risk,
     candidate_count,
     evaluate,
     hard_step,
-    held_risk,
+    held_risks,
     least_risky,
-    soft_first,
     step_value,
     widening_limit,
 )
@@ -62,7 +62,6 @@ from planners.tree import (
     TERMINAL,
 )
 from roundabout_env.kernel_params import P_DT
-from roundabout_env.safety.assessment import assess_kernel
 from roundabout_env.state import I_STATUS
 
 UNCHECKED = 0
@@ -133,11 +132,11 @@ def _check_arm(x: int, k: int, a: int, flags: np.ndarray, stats: np.ndarray, sf:
     i = np.empty_like(si[x])
     _step(x, actions, slots, sf, si, st, default, seg, merge_theta, diverge_theta, conflicts,
           drivable, fillets, ring_radius, kp, levels, f, i)
-    idx, out, veh, _ = assess_kernel(f, i, st[x] + kp[P_DT], seg, merge_theta, diverge_theta,
-                                     conflicts, drivable, fillets, ring_radius, kp, sp, horizon)
     slot = slots[k]
     forced_entry = passes_refused_gap(refused[x, slot], f, i, seg, slot, -levels[0])
-    safe, risk = agent_risk(slot, idx, out, veh, sp, i[I_STATUS, slot], forced_entry)
+    safe, risk = assessed_risk(slot, f, i, st[x] + kp[P_DT], seg, merge_theta, diverge_theta,
+                               conflicts, drivable, fillets, ring_radius, kp, sp, horizon,
+                               forced_entry)
     flags[x, k, a] = SAFE if safe else UNSAFE
     if hard_step(forced_entry, i[I_STATUS, slot]):
         flags[x, k, a] |= HARD
@@ -205,13 +204,13 @@ def _select_arm(x: int, k: int, e_exp: float, explore: bool, arms_stats: np.ndar
             break
     if best >= 0:
         return best
-    risks = np.empty(n)
     others = default[x][slots].copy()
-    for m in range(n):
-        risks[m] = held_risk(x, k, arms_cand[x, k, m], others, sf, si, st, default, seg,
-                             merge_theta, diverge_theta, conflicts, drivable, fillets,
-                             ring_radius, kp, sp, horizon, levels, slots, int(cfg[C_D_MAX]))
-    best = arms_cand[x, k, least_risky(soft_first(risks, arms_flags[x, k, arms_cand[x, k, :n]]))]
+    actions = arms_cand[x, k, :n]
+    risks = held_risks(x, k, actions, (arms_flags[x, k, actions] & HARD) != 0,
+                       arms_stats[x, k, actions, A_RISK], others, sf, si, st, default, seg,
+                       merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp,
+                       sp, horizon, levels, slots, int(cfg[C_D_MAX]))
+    best = actions[least_risky(risks)]
     arms_flags[x, k, best] |= FORCED
     return best
 

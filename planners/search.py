@@ -21,7 +21,10 @@ One iteration (:func:`iterate`):
    paper's thresholds alone let a CAV force its way into the ring, since the nominal HDVs
    brake for a committed vehicle; ``planners.rollout.passes_refused_gap``).
    An unsafe child is pruned for its agent: never selected, never backed up, and the
-   iteration goes on at the same node. When every candidate of a node is unsafe, its agent
+   iteration goes on at the same node. The verdict comes first, from the agent's own pairs
+   and C2B distance on the child's nominal prediction; only a child that passes gets the
+   rest of its assessment and its step values, a pruned one is ``UNVALUED`` until it is
+   forced (:func:`value_node`). When every candidate of a node is unsafe, its agent
    has no safe action there: its least risky one (among those that neither crash nor break
    the yield rule, if any: ``HARD``, :func:`soft_first`) is ``FORCED`` (admissible) and the
    search goes on below it for the other agents (:func:`force_in_search`); the agent's own
@@ -79,13 +82,20 @@ from planners.tree import (
     T_VALUE,
     T_VISITS,
     TERMINAL,
+    UNVALUED,
 )
 from roundabout_env.dynamics import lane_change_mask
 from roundabout_env.geometry import ENTRY_ARC, EXIT_ARC
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import components_kernel
-from roundabout_env.safety.assessment import assess_kernel
+from roundabout_env.safety.assessment import (
+    assess_from_prediction,
+    assess_kernel,
+    assess_vehicle_from_prediction,
+    assess_vehicle_kernel,
+)
 from roundabout_env.safety.params import S_C2B_MIN
+from roundabout_env.safety.prediction import predict_kernel
 from roundabout_env.safety.report import ROW_Q, ROW_THRESHOLD
 from roundabout_env.state import ACTIVE, COLLIDED, I_STAGE, I_STATUS, OFFROAD
 
@@ -228,11 +238,21 @@ def step_value(f_before: np.ndarray, i_before: np.ndarray, fs: np.ndarray, ins: 
     """
     idx, out, veh, _ = assess_kernel(fs, ins, t, seg, merge_theta, diverge_theta, conflicts,
                                      drivable, fillets, ring_radius, kp, sp, horizon)
+    values = assessed_values(f_before, i_before, fs, ins, idx, out, veh, conflicts, kp, w, v_des,
+                             slots, wt, vc)
+    return values, idx, out, veh
+
+
+@njit(cache=True)
+def assessed_values(f_before: np.ndarray, i_before: np.ndarray, fs: np.ndarray,
+                    ins: np.ndarray, idx: np.ndarray, out: np.ndarray, veh: np.ndarray,
+                    conflicts: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
+                    slots: np.ndarray, wt: np.ndarray, vc: np.ndarray) -> np.ndarray:
+    """``[A]`` values of a step (:func:`step_value`) from the assessment of its end state."""
     comps = components_kernel(f_before, i_before, fs, ins, idx[0], idx[1], out[ROW_Q], idx[2],
                               veh[1], w, v_des, kp[P_DT])
-    values = step_values(comps, i_before, fs, ins, slots, idx[0], idx[1], out[ROW_Q], idx[2],
-                         wt, vc, conflicts, kp)
-    return values, idx, out, veh
+    return step_values(comps, i_before, fs, ins, slots, idx[0], idx[1], out[ROW_Q], idx[2],
+                       wt, vc, conflicts, kp)
 
 
 @njit(cache=True)
@@ -247,6 +267,25 @@ def agent_risk(slot: int, idx: np.ndarray, out: np.ndarray, veh: np.ndarray, sp:
     :func:`pair_ratio` and the CAV's ``d_c2b``.
     """
     return agent_verdict(pair_ratio(slot, idx, out), veh[0, slot], sp, status, forced_entry)
+
+
+@njit(cache=True)
+def assessed_risk(slot: int, fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
+                  merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+                  drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+                  kp: np.ndarray, sp: np.ndarray, horizon: int,
+                  forced_entry: bool) -> tuple[bool, float]:
+    """:func:`agent_risk` of the CAV in ``slot`` in the state ``fs, ins`` at ``t`` [s].
+
+    Assesses only that CAV's pairs and C2B distance (``assess_vehicle_kernel``): the same
+    verdict as :func:`agent_risk` on the full assessment, for the callers that need one
+    agent's (the fallback's :func:`held_risk`, the decoupled mode's arms, the shield).
+    """
+    idx, out, d_c2b = assess_vehicle_kernel(fs, ins, t, seg, merge_theta, diverge_theta,
+                                            conflicts, drivable, fillets, ring_radius, kp, sp,
+                                            horizon, slot)
+    return agent_verdict(pair_ratio(slot, idx, out), d_c2b, sp, ins[I_STATUS, slot],
+                         forced_entry)
 
 
 @njit(cache=True)
@@ -343,7 +382,9 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
     i = si[c]
     dt = kp_nominal[P_DT]
     t0 = st[base]
-    if k > 0 and action == default[base, slots[k]]:
+    slot = slots[k]
+    shared = k > 0 and action == default[base, slot]
+    if shared:
         f[:] = sf[x]
         i[:] = si[x]
         reward[c] = reward[x]
@@ -354,24 +395,34 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
         nominal_step(f, i, t0, default[base], slots, step_actions(path_actions, k, action),
                      seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
                      ring_radius, kp_nominal, levels)
-        values, idx, out, veh = step_value(sf[base], si[base], f, i, t0 + dt, seg,
-                                           merge_theta, diverge_theta, conflicts, drivable,
-                                           fillets, ring_radius, kp_nominal, sp, horizon, w,
-                                           cfg[C_V_DES], slots, wt, vc)
-        reward[c] = values
-        agent_parts(idx, out, veh, slots, parts[c])
+        fpred, ipred = predict_kernel(f, i, t0 + dt, seg, merge_theta, diverge_theta,
+                                      conflicts, drivable, fillets, ring_radius, kp_nominal,
+                                      horizon)
     st[c] = t0 + dt
-    if si[base][I_STATUS, slots[k]] == ACTIVE and not given_up:
-        forced_entry = passes_refused_gap(refused[base, slots[k]], f, i, seg, slots[k],
-                                          -levels[0])
-        safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slots[k]],
+    if si[base][I_STATUS, slot] == ACTIVE and not given_up:
+        if not shared:  # the agent's own pairs first: most pruned children need no more
+            idx, out, d_c2b = assess_vehicle_from_prediction(f, i, fpred, ipred, conflicts,
+                                                             drivable, fillets, sp, slot)
+            parts[c, k, 0] = pair_ratio(slot, idx, out)
+            parts[c, k, 1] = d_c2b
+        forced_entry = passes_refused_gap(refused[base, slot], f, i, seg, slot, -levels[0])
+        safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slot],
                                    forced_entry)
-        hard = hard_step(forced_entry, i[I_STATUS, slots[k]])
+        hard = hard_step(forced_entry, i[I_STATUS, slot])
     else:
         safe, risk, hard = True, 0.0, False
+    flags = FORCED if given_up else SAFE if safe else 0
+    if not shared:
+        if safe:
+            idx, out, veh, _ = assess_from_prediction(f, i, fpred, ipred, conflicts, drivable,
+                                                      fillets, sp)
+            reward[c] = assessed_values(sf[base], si[base], f, i, idx, out, veh, conflicts,
+                                        kp_nominal, w, cfg[C_V_DES], slots, wt, vc)
+            agent_parts(idx, out, veh, slots, parts[c])
+        else:
+            flags |= UNVALUED
     value0[c] = reward[c]
     floats[T_RISK, c] = risk
-    flags = FORCED if given_up else SAFE if safe else 0
     if hard:
         flags |= HARD
     closes_step = k == n_agents - 1
@@ -391,6 +442,42 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
          conflicts, drivable, fillets, ring_radius, kp_nominal, kp_rollout, w, slots, wt, cfg,
          vc, noise, drivers)
     return c
+
+
+@njit(cache=True)
+def value_node(c: int, ints: np.ndarray, reward: np.ndarray, parts: np.ndarray,
+               sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
+               seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
+               conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+               ring_radius: np.ndarray, kp_nominal: np.ndarray, sp: np.ndarray, horizon: int,
+               w: np.ndarray, levels: np.ndarray, slots: np.ndarray, wt: np.ndarray,
+               cfg: np.ndarray, vc: np.ndarray) -> None:
+    """Give an ``UNVALUED`` node (about to be forced) the step values and parts it lacks.
+
+    The node's step is taken again from its base with the actions on its path (the stored
+    state of a node that closes a step has had its rules applied since), then valued as
+    :func:`expand` values a safe child: the same numbers it would have had.
+    """
+    if (ints[T_FLAGS, c] & UNVALUED) == 0:
+        return
+    n_agents = slots.shape[0]
+    k = (ints[T_LEVEL, c] - 1) % n_agents
+    base = ints[T_BASE, ints[T_PARENT, c]]
+    actions = np.full(n_agents, -1, dtype=np.int64)
+    node = c
+    for a in range(k, -1, -1):
+        actions[a] = ints[T_ACTION, node]
+        node = ints[T_PARENT, node]
+    f = sf[base].copy()
+    i = si[base].copy()
+    nominal_step(f, i, st[base], default[base], slots, actions, seg, merge_theta, diverge_theta,
+                 conflicts, drivable, fillets, ring_radius, kp_nominal, levels)
+    values, idx, out, veh = step_value(sf[base], si[base], f, i, st[c], seg, merge_theta,
+                                       diverge_theta, conflicts, drivable, fillets, ring_radius,
+                                       kp_nominal, sp, horizon, w, cfg[C_V_DES], slots, wt, vc)
+    reward[c] = values
+    agent_parts(idx, out, veh, slots, parts[c])
+    ints[T_FLAGS, c] &= ~UNVALUED
 
 
 @njit(cache=True)
@@ -464,12 +551,13 @@ def best_child(x: int, ints: np.ndarray, floats: np.ndarray, children: np.ndarra
 @njit(cache=True)
 def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarray,
                     children: np.ndarray, cand: np.ndarray, reward: np.ndarray,
-                    value0: np.ndarray, sf: np.ndarray, si: np.ndarray, st: np.ndarray,
-                    default: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
-                    diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
-                    fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
-                    kp_rollout: np.ndarray, w: np.ndarray, slots: np.ndarray, wt: np.ndarray,
-                    cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray,
+                    value0: np.ndarray, parts: np.ndarray, sf: np.ndarray, si: np.ndarray,
+                    st: np.ndarray, default: np.ndarray, seg: np.ndarray,
+                    merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+                    drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+                    kp_nominal: np.ndarray, kp_rollout: np.ndarray, sp: np.ndarray,
+                    horizon: int, w: np.ndarray, levels: np.ndarray, slots: np.ndarray,
+                    wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray, noise: np.ndarray,
                     drivers: np.ndarray) -> int:
     """The agent of ``x`` has no safe action: force its least risky one; return that child.
 
@@ -488,6 +576,9 @@ def force_in_search(x: int, path: np.ndarray, ints: np.ndarray, floats: np.ndarr
     for m in range(n):
         risks[m] = floats[T_RISK, children[x, m]]
     c = children[x, least_risky(soft_first(risks, ints[T_FLAGS, children[x, :n]]))]
+    value_node(c, ints, reward, parts, sf, si, st, default, seg, merge_theta, diverge_theta,
+               conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon, w, levels,
+               slots, wt, cfg, vc)
     ints[T_FLAGS, c] |= FORCED
     ints[T_GIVEN_UP, c] |= 1 << (lvl % n_agents)
     if lvl >= n_agents:
@@ -504,14 +595,16 @@ def held_risk(base: int, k: int, action: int, path_actions: np.ndarray,
               seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
               conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
               ring_radius: np.ndarray, kp_nominal: np.ndarray, sp: np.ndarray, horizon: int,
-              levels: np.ndarray, slots: np.ndarray, d_max: int) -> float:
+              levels: np.ndarray, slots: np.ndarray, d_max: int, cutoff: float) -> float:
     """Risk of ``action`` for planned agent ``k`` over the horizon (the fallback's score).
 
     From the state of node ``base``, ``d_max`` nominal steps with this action held, the
     actions ``path_actions[:k]`` of the earlier agents held, and every other CAV on the
     default policy; the score is
     the mean over the steps of the agent's risk score (``agent_risk``), so a crash within the
-    horizon (:data:`UNSAFE_RISK`) outweighs any risk short of it.
+    horizon (:data:`UNSAFE_RISK`) outweighs any risk short of it. Infinite as soon as the
+    sum so far over ``d_max`` exceeds ``cutoff`` (the scores are >= 0, so the mean would
+    too; ``inf``: never).
     """
     f = sf[base].copy()
     i = si[base].copy()
@@ -534,38 +627,79 @@ def held_risk(base: int, k: int, action: int, path_actions: np.ndarray,
             total += agent_risk(slots[k], np.zeros((3, 0), dtype=np.int64), np.zeros((8, 0)),
                                 np.zeros((2, n_v)), sp, status, False)[1] * (d_max - m)
             break
-        idx, out, veh, _ = assess_kernel(f, i, t, seg, merge_theta, diverge_theta, conflicts,
-                                         drivable, fillets, ring_radius, kp_nominal, sp,
-                                         horizon)
-        total += agent_risk(slots[k], idx, out, veh, sp, status, forced_entry)[1]
+        total += assessed_risk(slots[k], f, i, t, seg, merge_theta, diverge_theta, conflicts,
+                               drivable, fillets, ring_radius, kp_nominal, sp, horizon,
+                               forced_entry)[1]
+        if total / d_max > cutoff:
+            return math.inf
     return total / d_max
 
 
 @njit(cache=True)
-def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, children: np.ndarray,
+def held_risks(base: int, k: int, actions: np.ndarray, hard: np.ndarray, hint: np.ndarray,
+               path_actions: np.ndarray, sf: np.ndarray, si: np.ndarray, st: np.ndarray,
+               default: np.ndarray, seg: np.ndarray, merge_theta: np.ndarray,
+               diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
+               fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
+               sp: np.ndarray, horizon: int, levels: np.ndarray, slots: np.ndarray,
+               d_max: int) -> np.ndarray:
+    """``[n]`` :func:`held_risk` of ``actions`` ``[n]`` (prior order) as the fallback ranks them.
+
+    ``hard [n]``: which are ``HARD``; ``hint [n]``: a guess of the scores (the one-step
+    risks), only the order of the work depends on it. What :func:`least_risky` of
+    :func:`soft_first` of the full scores chooses, and its bound, at a fraction of the cost:
+    the ``HARD`` candidates are infinite without a look-ahead when one is not (``soft_first``
+    makes them so), and the others are scored in the order of ``hint``, each stopped,
+    infinite, once it exceeds ``1 + FALLBACK_TOLERANCE`` times the least score so far (its
+    score is then above ``least_risky``'s bound, which no candidate can raise, and it is not
+    the least). The scores below that bound are the full ones.
+    """
+    n = actions.shape[0]
+    any_soft = False
+    for m in range(n):
+        any_soft = any_soft or not hard[m]
+    risks = np.full(n, math.inf)
+    least = math.inf
+    for m in np.argsort(hint, kind="mergesort"):
+        if any_soft and hard[m]:
+            continue
+        risks[m] = held_risk(base, k, actions[m], path_actions, sf, si, st, default, seg,
+                             merge_theta, diverge_theta, conflicts, drivable, fillets,
+                             ring_radius, kp_nominal, sp, horizon, levels, slots, d_max,
+                             least * (1.0 + FALLBACK_TOLERANCE))
+        least = min(least, risks[m])
+    return risks
+
+
+@njit(cache=True)
+def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarray,
+                      children: np.ndarray, reward: np.ndarray, parts: np.ndarray,
                       sf: np.ndarray, si: np.ndarray, st: np.ndarray, default: np.ndarray,
                       seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
                       conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
                       ring_radius: np.ndarray, kp_nominal: np.ndarray, sp: np.ndarray,
-                      horizon: int, levels: np.ndarray, slots: np.ndarray, d_max: int) -> int:
+                      horizon: int, w: np.ndarray, levels: np.ndarray, slots: np.ndarray,
+                      wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray) -> int:
     """Flag the least risky child of ``x`` ``FORCED``; return it (every child is unsafe).
 
     Least risky by :func:`held_risk` among the children that are not ``HARD`` (all of them
-    if every one is, :func:`soft_first`), within a tolerance of ``FALLBACK_TOLERANCE`` times
+    if every one is, :func:`held_risks`), within a tolerance of ``FALLBACK_TOLERANCE`` times
     the least risk: among the children that close, the first in prior order (the default
     action first). Two stopped vehicles close to each other are each least at risk standing
     still, so a strict minimum would hold them there for ever; the default action resolves
     who goes first by the priority rules.
     """
     n = ints[T_N_CHILDREN, x]
-    risks = np.empty(n)
-    for m in range(n):
-        risks[m] = held_risk(ints[T_BASE, x], ints[T_LEVEL, x] % slots.shape[0],
-                             ints[T_ACTION, children[x, m]], path_actions, sf, si, st,
-                             default, seg, merge_theta, diverge_theta, conflicts, drivable,
-                             fillets, ring_radius, kp_nominal, sp, horizon, levels, slots,
-                             d_max)
-    best = children[x, least_risky(soft_first(risks, ints[T_FLAGS, children[x, :n]]))]
+    kids = children[x, :n]
+    risks = held_risks(ints[T_BASE, x], ints[T_LEVEL, x] % slots.shape[0], ints[T_ACTION, kids],
+                       (ints[T_FLAGS, kids] & HARD) != 0, floats[T_RISK, kids], path_actions,
+                       sf, si, st, default, seg, merge_theta, diverge_theta, conflicts,
+                       drivable, fillets, ring_radius, kp_nominal, sp, horizon, levels, slots,
+                       int(cfg[C_D_MAX]))
+    best = children[x, least_risky(risks)]
+    value_node(best, ints, reward, parts, sf, si, st, default, seg, merge_theta, diverge_theta,
+               conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon, w, levels,
+               slots, wt, cfg, vc)
     ints[T_FLAGS, best] |= FORCED
     return best
 
@@ -700,10 +834,10 @@ def iterate(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np
                             best_child(x, ints, floats, children, qbounds, 0.0) >= 0:
                         continue
                     c = force_in_search(x, path, ints, floats, children, cand, reward, value0,
-                                        sf, si, st, default, seg, merge_theta, diverge_theta,
-                                        conflicts, drivable, fillets, ring_radius, kp_nominal,
-                                        kp_rollout, w, slots, wt, cfg, vc, noise[it],
-                                        drivers[it])
+                                        parts, sf, si, st, default, seg, merge_theta,
+                                        diverge_theta, conflicts, drivable, fillets,
+                                        ring_radius, kp_nominal, kp_rollout, sp, horizon, w,
+                                        levels, slots, wt, cfg, vc, noise[it], drivers[it])
                 path[n_path] = c
                 n_path += 1
                 leaf = c
@@ -761,10 +895,10 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
                     best = c
                     break
         if best < 0:
-            best = force_least_risky(x, path_actions, ints, children, sf, si, st, default, seg,
-                                     merge_theta, diverge_theta, conflicts, drivable, fillets,
-                                     ring_radius, kp_nominal, sp, horizon, levels, slots,
-                                     int(cfg[C_D_MAX]))
+            best = force_least_risky(x, path_actions, ints, floats, children, reward, parts,
+                                     sf, si, st, default, seg, merge_theta, diverge_theta,
+                                     conflicts, drivable, fillets, ring_radius, kp_nominal, sp,
+                                     horizon, w, levels, slots, wt, cfg, vc)
         out[0, k] = ints[T_ACTION, best]
         out[1, k] = 1 if (ints[T_FLAGS, best] & SAFE) != 0 else 0
         path_actions[k] = out[0, k]

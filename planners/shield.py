@@ -11,7 +11,8 @@ order; for CAV ``k`` the shield
 2. validates it as the MCTS validates a child at expansion (``planners.search.expand``):
    one ``nominal_step`` from the snapshot with the final actions of CAVs ``0 .. k-1``, this
    action for ``k`` and the default actions (``state_rules``) for the later CAVs, HDVs on
-   their nominal IDM; then ``assess_kernel`` and ``agent_risk`` (``Q_cc <= Q_th_cc``,
+   their nominal IDM; then the agent's own pairs and C2B distance (``search.assessed_risk``,
+   the verdict ``agent_risk`` gives on the full ``assess_kernel``: ``Q_cc <= Q_th_cc``,
    ``Q_ch <= Q_th_ch``, ``d_c2b > c2b_min``) and the yield rule's commitment half (a step
    that commits the CAV to a gap the gap acceptance refuses is unsafe). The MCTS's point of
    no return (``planners.rollout.passes_refused_gap``: a step after which the CAV can no
@@ -50,10 +51,10 @@ from planners.base import Planner
 from planners.registry import is_known, make, names
 from planners.rollout import commits_to_refused_gap, nominal_step, state_rules
 from planners.search import (
-    agent_risk,
+    assessed_risk,
     candidate_count,
     hard_step,
-    held_risk,
+    held_risks,
     least_risky,
     order_candidates,
     step_actions,
@@ -69,7 +70,6 @@ from roundabout_env.actions import (
 from roundabout_env.config import Params
 from roundabout_env.env import Snapshot
 from roundabout_env.kernel_params import P_DT
-from roundabout_env.safety.assessment import assess_kernel
 from roundabout_env.safety.params import nominal_kernel, safety_vector
 from roundabout_env.state import ACTIVE, I_STATUS
 
@@ -163,13 +163,12 @@ def passes(k: int, action: int, path: np.ndarray, f0: np.ndarray, i0: np.ndarray
     ins[:] = i0
     nominal_step(fs, ins, t, default, slots, step_actions(path, k, action), seg, merge_theta,
                  diverge_theta, conflicts, drivable, fillets, ring_radius, kp, levels)
-    idx, out, veh, _ = assess_kernel(fs, ins, t + kp[P_DT], seg, merge_theta, diverge_theta,
-                                     conflicts, drivable, fillets, ring_radius, kp, sp, horizon)
     slot = slots[k]
-    status = ins[I_STATUS, slot]
-    if hard_step(commits_to_refused_gap(refused[slot], ins, slot), status):
+    if hard_step(commits_to_refused_gap(refused[slot], ins, slot), ins[I_STATUS, slot]):
         return HARD_STEP
-    return SAFE_STEP if agent_risk(slot, idx, out, veh, sp, status, False)[0] else RISKY_STEP
+    safe = assessed_risk(slot, fs, ins, t + kp[P_DT], seg, merge_theta, diverge_theta,
+                         conflicts, drivable, fillets, ring_radius, kp, sp, horizon, False)[0]
+    return SAFE_STEP if safe else RISKY_STEP
 
 
 @njit(cache=True)
@@ -329,11 +328,10 @@ def shield_kernel(f: np.ndarray, i: np.ndarray, t: float, slots: np.ndarray,
                         n_fb += 1
                 if n_fb > 0:
                     break
-            risks = np.empty(n_fb)
-            for m in range(n_fb):
-                risks[m] = held_risk(0, k, fallback[m], path, sf, si, st, default, seg,
-                                     merge_theta, diverge_theta, conflicts, drivable, fillets,
-                                     ring_radius, kp, sp, horizon, levels, slots, d_max)
+            risks = held_risks(0, k, fallback[:n_fb], np.zeros(n_fb, dtype=np.bool_),
+                               np.zeros(n_fb), path, sf, si, st, default, seg, merge_theta,
+                               diverge_theta, conflicts, drivable, fillets, ring_radius, kp, sp,
+                               horizon, levels, slots, d_max)
             chosen = fallback[least_risky(risks)]
             result[R_FORCED, k] = 1
         result[R_ACTION, k] = chosen

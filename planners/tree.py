@@ -18,7 +18,7 @@ Rows of ``ints`` (``[N_INT_ROWS, M]`` int64):
 - ``T_N_CHILDREN``: children expanded so far (in ``children[node, :n]``).
 - ``T_N_CAND``: candidate actions (in prior order in ``cand[node, :n]``).
 - ``T_FLAGS``: bits :data:`SAFE`, :data:`DOOMED`, :data:`FORCED`, :data:`TERMINAL`,
-  :data:`HARD`.
+  :data:`HARD`, :data:`UNVALUED`.
 - ``T_GIVEN_UP``: bitmask of the planned agents (bit ``k``: agent ``k``) forced on the path
   from the root to the node, the node included; such an agent is not validated again below
   (one candidate, its default action, ``FORCED``).
@@ -76,6 +76,10 @@ HARD = 16
 """Flag: the node's step crashed its agent, took it off the road, or took it past a yield
 point whose gap was refused (``planners.rollout.passes_refused_gap``); the fallbacks of an
 agent with no safe action take such an action only when every candidate is one."""
+UNVALUED = 32
+"""Flag: the node's action failed its agent's validation at expansion, so its step values
+(``reward``) and the other agents' ``parts`` were not computed; they are if it is forced
+(``search.value_node``)."""
 
 
 @dataclass

@@ -8,7 +8,15 @@ import planners
 import roundabout_env
 from planners.mcts import FIXED_RISK_OVERRIDES, MctsConfig, MctsPlanner
 from planners.rollout import nominal_step, passes_refused_gap, yield_refusals
-from planners.search import C_V_DES, agent_parts, least_risky, soft_first, step_value
+from planners.search import (
+    C_V_DES,
+    agent_parts,
+    held_risk,
+    held_risks,
+    least_risky,
+    soft_first,
+    step_value,
+)
 from planners.tree import (
     FORCED,
     HARD,
@@ -18,9 +26,11 @@ from planners.tree import (
     T_FLAGS,
     T_GIVEN_UP,
     T_LEVEL,
+    T_N_CAND,
     T_PARENT,
     T_VISITS,
     TERMINAL,
+    UNVALUED,
 )
 from roundabout_env.actions import fill_controls
 from roundabout_env.config import apply_overrides
@@ -170,6 +180,45 @@ def test_the_fallback_avoids_hard_candidates_while_it_has_others():
     assert np.array_equal(every, risks) and least_risky(every) == 2
 
 
+def test_held_risks_choose_as_the_full_scores_do():
+    """held_risks (skipping HARD candidates, stopping a candidate above the bound) makes the
+    fallback's choice and bound of the full held_risk scores, whatever order it scores
+    them in; the scores it keeps are the full ones; and it does stop some."""
+    env = roundabout_env.parallel_env("penetration", n_cav=8, n_hdv=4, hdv_on_ring=2)
+    obs, _ = env.reset(seed=1)
+    planner = planners.make("mcts-d8", iterations=40)
+    planner.reset(0)
+    rng = np.random.default_rng(0)
+    cut = cases = 0
+    for step_no in range(60):
+        snap = env.snapshot()
+        actions = planner.act(obs, snap)
+        obs, *_ = env.step(actions)
+        if step_no % 6 or not env.agents:
+            continue
+        tree, view = planner.last_tree, planner._world
+        slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
+        common = (tree.sf, tree.si, tree.st, tree.default, *view.geo, view.kp_nominal,
+                  view.sp, view.horizon, view.levels, slots, 8)
+        path = np.full(slots.size, -1, dtype=np.int64)
+        for k in range(min(slots.size, 3)):
+            cand = tree.cand[0, :tree.ints[T_N_CAND, 0]] if k == 0 else np.arange(5, 10)
+            full = np.array([held_risk(0, k, a, path, *common, np.inf) for a in cand])
+            for hard in (np.zeros(cand.size, bool), np.arange(cand.size) < 2,
+                         np.ones(cand.size, bool)):
+                flags = np.where(hard, HARD, 0)
+                for hint in (np.zeros(cand.size), -np.arange(cand.size),
+                             rng.random(cand.size)):
+                    risks = held_risks(0, k, cand, hard, hint, path, *common)
+                    kept = np.isfinite(risks)
+                    assert np.array_equal(risks[kept], full[kept])
+                    assert least_risky(risks) == least_risky(soft_first(full, flags))
+                    assert risks.min() == soft_first(full, flags).min()
+                    cut += int((~kept & ~(hard & ~hard.all())).sum())
+                    cases += 1
+    assert cases > 50 and cut > 0
+
+
 def test_accelerates_on_a_free_road(single):
     geo = single.geometry
     st = WorldState.empty(1)
@@ -252,7 +301,9 @@ def test_pruned_nodes_never_selected_and_visits_sum():
 def test_every_node_holds_its_own_step_and_assessment():
     """Default-action children below the first agent take their parent's state, step values
     and assessment parts (search.expand); each node's must equal a fresh step and assessment
-    of its path's actions, bit for bit, and the shortcut must have been taken."""
+    of its path's actions, bit for bit, and the shortcut must have been taken. A child
+    pruned at expansion (UNVALUED) holds only its own agent's parts; one forced later holds
+    all of them (search.value_node)."""
     env = roundabout_env.parallel_env("case2")
     obs, _ = env.reset(seed=3)
     planner = planners.make("mcts-d8", iterations=120)
@@ -268,7 +319,7 @@ def test_every_node_holds_its_own_step_and_assessment():
     assert n_agents >= 2
     wt = ((snap.state.i[I_IS_CAV] == 1) & (snap.state.i[I_STATUS] == ACTIVE)).astype(float)
     ints = tree.ints
-    shared = checked = 0
+    shared = checked = unvalued = forced = 0
     for c in range(1, tree.n_nodes):
         k = (ints[T_LEVEL, c] - 1) % n_agents
         base = ints[T_BASE, ints[T_PARENT, c]]
@@ -286,13 +337,20 @@ def test_every_node_holds_its_own_step_and_assessment():
             slots, wt, view.credit)
         parts = np.empty((n_agents, 2))
         agent_parts(idx, out, veh, slots, parts)
-        assert np.array_equal(tree.reward[c], values)
-        assert np.array_equal(tree.parts[c], parts, equal_nan=True)
+        if ints[T_FLAGS, c] & UNVALUED:
+            assert not ints[T_FLAGS, c] & (SAFE | FORCED)
+            assert np.array_equal(tree.parts[c, k], parts[k], equal_nan=True)
+            unvalued += 1
+        else:
+            assert np.array_equal(tree.reward[c], values)
+            assert np.array_equal(tree.parts[c], parts, equal_nan=True)
+            given_up = (ints[T_GIVEN_UP, ints[T_PARENT, c]] >> k) & 1
+            forced += bool(ints[T_FLAGS, c] & FORCED) and not given_up  # valued when forced
         if k < n_agents - 1:  # a step-closing node's state has had its rules applied
             assert np.array_equal(tree.sf[c], f) and np.array_equal(tree.si[c], i)
         shared += k > 0 and path[k] == tree.default[base, slots[k]]
         checked += 1
-    assert checked > 50 and shared > 10
+    assert checked > 50 and shared > 10 and unvalued > 0 and forced > 0
 
 
 @pytest.mark.parametrize(("name", "mode"), [("mcts-d8", "joint"), ("mcts-baseline", "joint"),

@@ -515,3 +515,40 @@ def test_assess_snapshot_and_errors():
     assert np.array_equal(rep.pair_values, again.pair_values, equal_nan=True)
     with pytest.raises(ValueError, match="needs params"):
         assess(snap.state)
+
+
+def test_one_vehicle_assessment_is_its_rows_of_the_full_one():
+    """assess_vehicle_kernel (the fallbacks' and the shield's) gives, for each vehicle, the
+    full assessment's rows of exactly that vehicle's pairs and its C2B distance, bit for bit,
+    and assess_from_prediction the full assessment itself."""
+    from roundabout_env.safety.assessment import (
+        assess_from_prediction,
+        assess_kernel,
+        assess_vehicle_kernel,
+    )
+    from roundabout_env.safety.params import nominal_kernel, safety_vector
+
+    env = roundabout_env.parallel_env("penetration", n_cav=6, n_hdv=4, hdv_on_ring=2)
+    env.reset(seed=4)
+    checked = 0
+    for _ in range(30):
+        snap = env.snapshot()
+        params = snap.params
+        geo = params.geometry.kernel_arrays
+        kp, sp, horizon = nominal_kernel(params), safety_vector(params), params.safety.horizon
+        st_ = snap.state
+        idx, out, veh, cavs = assess_kernel(st_.f, st_.i, st_.t, *geo, kp, sp, horizon)
+        fpred, ipred = predict_nominal(st_, params)
+        again = assess_from_prediction(st_.f, st_.i, fpred, ipred, geo[3], geo[4], geo[5], sp)
+        for a, b in zip((idx, out, veh, cavs), again, strict=True):
+            assert np.array_equal(a, b, equal_nan=True)
+        for slot in range(st_.n):
+            vidx, vout, d_c2b = assess_vehicle_kernel(st_.f, st_.i, st_.t, *geo, kp, sp,
+                                                      horizon, slot)
+            mine = (idx[0] == slot) | (idx[1] == slot)
+            assert np.array_equal(vidx, idx[:, mine])
+            assert np.array_equal(vout, out[:, mine], equal_nan=True)
+            assert np.array_equal(d_c2b, veh[0, slot], equal_nan=True)
+            checked += vidx.shape[1]
+        env.step({a: 7 for a in env.agents})
+    assert checked > 300

@@ -152,19 +152,22 @@ def _is_pair(ins: np.ndarray, i: int, j: int) -> bool:
 
 
 @njit(cache=True)
-def _pairs(ins: np.ndarray) -> np.ndarray:
-    """``[3, P]`` int64 rows ``i``, ``j``, kind of the assessed pairs."""
+def _pairs(ins: np.ndarray, slot: int) -> np.ndarray:
+    """``[3, P]`` int64 rows ``i``, ``j``, kind of the assessed pairs.
+
+    Every assessed pair when ``slot < 0``, else only those of the vehicle in ``slot``.
+    """
     n_v = ins.shape[1]
     n_p = 0
     for i in range(n_v):
         for j in range(n_v):
-            if _is_pair(ins, i, j):
+            if _is_pair(ins, i, j) and (slot < 0 or i == slot or j == slot):
                 n_p += 1
     idx = np.empty((3, n_p), dtype=np.int64)
     n_p = 0
     for i in range(n_v):
         for j in range(n_v):
-            if _is_pair(ins, i, j):
+            if _is_pair(ins, i, j) and (slot < 0 or i == slot or j == slot):
                 idx[0, n_p] = i
                 idx[1, n_p] = j
                 idx[2, n_p] = KIND_C2H if ins[I_IS_CAV, j] == 0 else KIND_C2C
@@ -246,34 +249,50 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
 
 
 @njit(cache=True)
-def assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
-                  merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
-                  drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
-                  kp: np.ndarray, sp: np.ndarray, horizon: int) -> tuple:
-    """Kernel of :func:`assess`: the four packed arrays of :class:`SafetyReport`.
-
-    Works on borrowed views of its arrays (:mod:`roundabout_env.borrow`).
-    """
-    fs, ins, conflicts, drivable, fillets, sp = borrow((fs, ins, conflicts, drivable, fillets,
-                                                       sp))
+def _pair_values(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.ndarray,
+                 idx: np.ndarray, conflicts: np.ndarray, sp: np.ndarray) -> np.ndarray:
+    """``[N_PAIR_ROWS, P]`` rows of the pairs ``idx`` (:func:`_pair_rows` with its work arrays)."""
     n_v = fs.shape[1]
-    idx = _pairs(ins)
-    fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,
-                                  drivable, fillets, ring_radius, kp, horizon)
+    horizon = fpred.shape[0] - 1
     out = np.empty((N_PAIR_ROWS, idx.shape[1]))
     _pair_rows(fs, ins, fpred, ipred, idx, conflicts, sp, np.empty((horizon + 1, n_v, 4, 2)),
                np.zeros((horizon + 1, n_v), dtype=np.bool_), np.empty((horizon + 1, n_v, 3)),
                np.zeros((horizon + 1, n_v), dtype=np.bool_), np.empty((5, 5)),
                np.empty((20, 2)), out)
+    return out
+
+
+@njit(cache=True)
+def _c2b_distance(fs: np.ndarray, drivable: np.ndarray, fillets: np.ndarray, sp: np.ndarray,
+                  ring_lo: float, ring_hi: float, edges: np.ndarray, v: int) -> float:
+    """``d_c2b`` of the footprint of vehicle ``v`` [m] (``boundary_edges`` given)."""
+    return footprint_boundary_distance_to(drivable, fillets, ring_lo, ring_hi, edges,
+                                          fs[F_X, v], fs[F_Y, v], fs[F_PSI, v], sp[S_LEN],
+                                          sp[S_WID])
+
+
+@njit(cache=True)
+def assess_from_prediction(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray,
+                           ipred: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
+                           fillets: np.ndarray, sp: np.ndarray) -> tuple:
+    """:func:`assess_kernel` of the state ``fs, ins`` given its nominal prediction.
+
+    ``fpred, ipred``: ``predict_kernel`` of that state over the horizon (a caller that needs
+    the prediction for more than one assessment makes it once). Works on borrowed views of
+    its arrays (:mod:`roundabout_env.borrow`).
+    """
+    fs, ins, fpred, ipred, conflicts, drivable, fillets, sp = borrow(
+        (fs, ins, fpred, ipred, conflicts, drivable, fillets, sp))
+    n_v = fs.shape[1]
+    idx = _pairs(ins, -1)
+    out = _pair_values(fs, ins, fpred, ipred, idx, conflicts, sp)
     veh = np.zeros((2, n_v))
     ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
     n_a = 0
     for v in range(n_v):
         veh[0, v] = math.nan
         if ins[I_STATUS, v] == ACTIVE:
-            veh[0, v] = footprint_boundary_distance_to(drivable, fillets, ring_lo, ring_hi,
-                                                       edges, fs[F_X, v], fs[F_Y, v],
-                                                       fs[F_PSI, v], sp[S_LEN], sp[S_WID])
+            veh[0, v] = _c2b_distance(fs, drivable, fillets, sp, ring_lo, ring_hi, edges, v)
             veh[1, v] = c2b_penalty_one(veh[0, v], sp)
             if ins[I_IS_CAV, v] == 1:
                 n_a += 1
@@ -291,6 +310,77 @@ def assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
                 cavs[2, n_a] |= FAIL_CH if idx[2, p] == KIND_C2H else FAIL_CC
         n_a += 1
     return idx, out, veh, cavs
+
+
+@njit(cache=True)
+def assess_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
+                  merge_theta: np.ndarray, diverge_theta: np.ndarray, conflicts: np.ndarray,
+                  drivable: np.ndarray, fillets: np.ndarray, ring_radius: np.ndarray,
+                  kp: np.ndarray, sp: np.ndarray, horizon: int) -> tuple:
+    """Kernel of :func:`assess`: the four packed arrays of :class:`SafetyReport`."""
+    fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,
+                                  drivable, fillets, ring_radius, kp, horizon)
+    return assess_from_prediction(fs, ins, fpred, ipred, conflicts, drivable, fillets, sp)
+
+
+@njit(cache=True)
+def assess_vehicle_from_prediction(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray,
+                                   ipred: np.ndarray, conflicts: np.ndarray,
+                                   drivable: np.ndarray, fillets: np.ndarray, sp: np.ndarray,
+                                   slot: int) -> tuple:
+    """:func:`assess_vehicle_kernel` given the state's nominal prediction ``fpred, ipred``."""
+    fs, ins, fpred, ipred, conflicts, drivable, fillets, sp = borrow(
+        (fs, ins, fpred, ipred, conflicts, drivable, fillets, sp))
+    idx = _pairs(ins, slot)
+    out = _pair_values(fs, ins, fpred, ipred, idx, conflicts, sp)
+    d_c2b = math.nan
+    if ins[I_STATUS, slot] == ACTIVE:
+        ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
+        d_c2b = _c2b_distance(fs, drivable, fillets, sp, ring_lo, ring_hi, edges, slot)
+    return idx, out, d_c2b
+
+
+@njit(cache=True)
+def assess_vehicle_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
+                          merge_theta: np.ndarray, diverge_theta: np.ndarray,
+                          conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+                          ring_radius: np.ndarray, kp: np.ndarray, sp: np.ndarray, horizon: int,
+                          slot: int) -> tuple:
+    """:func:`assess_kernel` for one vehicle: its pairs and its C2B distance only.
+
+    The rows of each pair and the distance are those :func:`assess_kernel` gives (every
+    pair is computed alone), for a fraction of its cost when one vehicle's verdict is all
+    that is needed (the planners' fallbacks and the shield); without a pair there is no
+    prediction.
+
+    Args:
+        fs: ``[N_FLOAT, V]`` float state.
+        ins: ``[N_INT, V]`` int state.
+        t0: time [s].
+        seg: segment table.
+        merge_theta: merge angles [rad].
+        diverge_theta: diverge angles [rad].
+        conflicts: conflict points.
+        drivable: drivable-area scalars.
+        fillets: curb fillets.
+        ring_radius: ring lane radii [m].
+        kp: kernel vector with the HDV noise off.
+        sp: safety vector.
+        horizon: prediction horizon [steps].
+        slot: the vehicle.
+
+    Returns:
+        ``(idx [3, P], out [N_PAIR_ROWS, P], d_c2b)``: the vehicle's assessed pairs, their
+        rows, and its C2B distance [m] (``nan`` unless it is active).
+    """
+    if _pairs(ins, slot).shape[1] == 0:
+        fpred = np.empty((1, fs.shape[0], fs.shape[1]))
+        ipred = np.empty((1, ins.shape[0], ins.shape[1]), dtype=np.int64)
+    else:
+        fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,
+                                      drivable, fillets, ring_radius, kp, horizon)
+    return assess_vehicle_from_prediction(fs, ins, fpred, ipred, conflicts, drivable, fillets,
+                                          sp, slot)
 
 
 def assess(snapshot_or_state: Any, params: Params | None = None) -> SafetyReport:
