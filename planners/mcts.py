@@ -66,6 +66,7 @@ from planners.search import (
     C_D_MAX,
     C_E_EXP,
     C_GAMMA,
+    C_HORIZON_VALUE,
     C_V_DES,
     K_EXPANDED,
     K_ITERATIONS,
@@ -133,6 +134,10 @@ class MctsConfig:
     belief: BeliefConfig | None = None
     """Draw the HDVs' drivers and exits of every rollout from a belief
     (``planners.belief``); ``None``: the view's mean driver and guessed exit."""
+    horizon_value: float = 0.0
+    """Weight of a leaf value at the horizon (``rollout.horizon_value``): each planned CAV on
+    the road is charged ``-w_v (v - v_des)^2`` for every step after the horizon as if it
+    kept its speed there; 0 (the paper): the return ends at the horizon [-]."""
 
     def __post_init__(self) -> None:
         """Validate the fields (``ValueError`` naming the field)."""
@@ -152,6 +157,9 @@ class MctsConfig:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.risk_model not in RISK_MODELS:
             raise ValueError(f"risk_model must be one of {RISK_MODELS}, got {self.risk_model!r}")
+        if not self.horizon_value >= 0.0 or (self.horizon_value > 0.0 and self.gamma >= 1.0):
+            raise ValueError(f"horizon_value must be >= 0, and 0 unless gamma < 1, got "
+                             f"{self.horizon_value} with gamma {self.gamma}")
         if self.max_nodes < 2 or self.chunk < 1:
             raise ValueError(f"max_nodes must be >= 2 and chunk >= 1, got {self.max_nodes}, "
                              f"{self.chunk}")
@@ -233,6 +241,7 @@ class MctsPlanner:
         vec[C_ALPHA_PW] = cfg.widening_alpha
         vec[C_D_MAX] = cfg.d_max
         vec[C_V_DES] = d.v_des
+        vec[C_HORIZON_VALUE] = cfg.horizon_value
         nominal = nominal_kernel(inner)
         reward = params.paper_reward
         credit = np.zeros(N_VALUE_CFG)
@@ -405,6 +414,16 @@ def mcts_d8_belief(**overrides: Any) -> MctsPlanner:
     """The proposed method with its rollouts drawn from a belief over the hidden drivers."""
     return MctsPlanner(MctsConfig(d_max=8, belief=BeliefConfig()), name="mcts-d8-belief",
                        **overrides)
+
+
+HORIZON_VALUE_WEIGHT = 3.0
+"""``MctsConfig.horizon_value`` of the registered ``mcts-d8-hv`` [-]."""
+
+
+def mcts_d8_hv(**overrides: Any) -> MctsPlanner:
+    """The proposed method with a leaf value for the speed after the horizon."""
+    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT),
+                       name="mcts-d8-hv", **overrides)
 
 
 def mcts_d8_mode(mode: str, **overrides: Any) -> MctsPlanner:

@@ -39,7 +39,7 @@ from roundabout_env.dynamics import (
 from roundabout_env.geometry import EXIT_ARC, RING
 from roundabout_env.hdv import gap_accepted, yield_distance
 from roundabout_env.kernel_params import P_DT, P_LEN, P_WID
-from roundabout_env.rewards import components_kernel, credits_kernel
+from roundabout_env.rewards import W_V, components_kernel, credits_kernel
 from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.state import (
     ACTIVE,
@@ -310,7 +310,8 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
             diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
             fillets: np.ndarray,
             ring_radius: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
-            wt: np.ndarray, gamma: float, slots: np.ndarray, vc: np.ndarray) -> np.ndarray:
+            wt: np.ndarray, gamma: float, slots: np.ndarray, vc: np.ndarray,
+            horizon_weight: float) -> np.ndarray:
     """Discounted ``[A]`` values of ``n_steps`` steps, every CAV on the default (IDM) policy.
 
     The CAVs of the rollout's copy of the world are flagged as HDVs with zero noise, so
@@ -342,9 +343,11 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
         gamma: discount per step.
         slots: ``[A]`` vehicle slots of the planned agents.
         vc: ``[N_VALUE_CFG]`` value configuration (:func:`step_values`).
+        horizon_weight: weight of :func:`horizon_value` after the last step (0: none).
 
     Returns:
-        ``[A]``: ``sum_m gamma^m r_m`` of each agent over the simulated steps [-].
+        ``[A]``: ``sum_m gamma^m r_m`` of each agent over the simulated steps, plus
+        ``gamma^n_steps`` times the horizon value when ``horizon_weight > 0`` [-].
     """
     f = fs.copy()
     i = ins.copy()
@@ -360,7 +363,7 @@ def rollout(fs: np.ndarray, ins: np.ndarray, t: float, n_steps: int, noise: np.n
                             ring_radius, kp, w, wt, slots, vc))
     return _rollout_steps(f, i, t, n_steps, draws, seg, merge_theta, diverge_theta, conflicts,
                           drivable, fillets, ring_radius, kp, w, v_des, wt, gamma, slots, vc,
-                          np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
+                          horizon_weight, np.zeros(n_v), np.zeros(n_v, dtype=np.int64),
                           np.ones(n_v, dtype=np.bool_), np.zeros(0, dtype=np.int64),
                           np.zeros(0), np.zeros(n_v), np.empty_like(f), np.empty_like(i),
                           step_buffers(n_v, conflicts.shape[0]))
@@ -372,7 +375,7 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
                    conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
                    ring_radius: np.ndarray, kp: np.ndarray, w: np.ndarray, v_des: float,
                    wt: np.ndarray, gamma: float, slots: np.ndarray, vc: np.ndarray,
-                   idle: np.ndarray, no_lc: np.ndarray, keep: np.ndarray,
+                   horizon_weight: float, idle: np.ndarray, no_lc: np.ndarray, keep: np.ndarray,
                    no_pairs_i: np.ndarray, no_pairs_q: np.ndarray, no_c2b: np.ndarray,
                    f_b: np.ndarray, i_b: np.ndarray, buffers: tuple) -> np.ndarray:
     """The steps of :func:`rollout` on its copy ``(f, i)`` of the world and noise ``draws``.
@@ -401,4 +404,34 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
                                     no_pairs_q, no_pairs_i, wt, vc, conflicts, kp)
         disc *= gamma
         t += dt
+    if horizon_weight > 0.0:
+        total += disc * horizon_value(f, i, slots, w, v_des, gamma, horizon_weight)
     return total
+
+
+@njit(cache=True)
+def horizon_value(fs: np.ndarray, ins: np.ndarray, slots: np.ndarray, w: np.ndarray,
+                  v_des: float, gamma: float, weight: float) -> np.ndarray:
+    """``[A]`` value of the steps after the look-ahead horizon, from the state at it.
+
+    Each planned CAV still on the road is charged the speed term of the paper's ``Q_eff``,
+    ``-w_v (v - v_des)^2``, for every later step, as if it kept the speed it has at the
+    horizon: ``weight * -w_v (v - v_des)^2 / (1 - gamma)`` (the discounted sum from the step
+    after the horizon on). A leaf value, not a printed term (``MctsConfig.horizon_value``).
+
+    Args:
+        fs: ``[N_FLOAT, V]`` float state at the horizon.
+        ins: ``[N_INT, V]`` int state at the horizon.
+        slots: ``[A]`` vehicle slots of the planned agents.
+        w: paper reward weights (``PaperRewardConfig.vector``).
+        v_des: desired speed [m/s].
+        gamma: discount per step.
+        weight: weight of the estimate [-].
+    """
+    out = np.zeros(slots.shape[0])
+    for a in range(slots.shape[0]):
+        v = slots[a]
+        if ins[I_STATUS, v] == ACTIVE:
+            dv = fs[F_V, v] - v_des
+            out[a] = -weight * w[W_V] * dv * dv / (1.0 - gamma)
+    return out

@@ -58,6 +58,7 @@ from planners.rollout import (
     N_ACCEL,
     any_scored_active,
     commits_to_refused_gap,
+    horizon_value,
     nominal_step,
     passes_refused_gap,
     rollout,
@@ -100,8 +101,8 @@ from roundabout_env.safety.report import ROW_Q, ROW_THRESHOLD
 from roundabout_env.state import ACTIVE, COLLIDED, I_STAGE, I_STATUS, OFFROAD
 
 # Entries of the search configuration vector ``cfg``.
-C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES = range(6)
-N_CFG = 6
+C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES, C_HORIZON_VALUE = range(7)
+N_CFG = 7
 
 # Entries of ``counts``.
 K_NODES, K_EXPANDED, K_UNSAFE, K_ITERATIONS = range(4)
@@ -514,7 +515,11 @@ def evaluate(c: int, ints: np.ndarray, reward: np.ndarray, value0: np.ndarray, s
             value0[c] += cfg[C_GAMMA] * rollout(sf[c], si[c], st[c], n_roll, noise, drivers,
                                                 seg, merge_theta, diverge_theta, conflicts,
                                                 drivable, fillets, ring_radius, kp_rollout, w,
-                                                cfg[C_V_DES], wt, cfg[C_GAMMA], slots, vc)
+                                                cfg[C_V_DES], wt, cfg[C_GAMMA], slots, vc,
+                                                cfg[C_HORIZON_VALUE])
+        elif cfg[C_HORIZON_VALUE] > 0.0:
+            value0[c] += cfg[C_GAMMA] * horizon_value(sf[c], si[c], slots, w, cfg[C_V_DES],
+                                                      cfg[C_GAMMA], cfg[C_HORIZON_VALUE])
 
 
 @njit(cache=True)

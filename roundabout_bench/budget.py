@@ -39,7 +39,7 @@ DECISION_S: dict[str, float] = {"mcts-d8": 0.050, "mcts-d3": 0.040, "mcts-baseli
                                 "mcts-d8-t5": 0.010, "mcts-d8-t10": 0.015,
                                 "mcts-d8-t20": 0.025, "mcts-d8-t50": 0.055,
                                 "mcts-d8-decoupled": 0.050, "mcts-d8-decentralised": 0.050,
-                                "mcts-d8-belief": 0.055}
+                                "mcts-d8-belief": 0.055, "mcts-d8-hv": 0.050}
 """Assumed mean wall time per decision by planner [s] (``scripts/bench_speed.py planner``
 medians with 4 CAVs, 2026-12-14: mcts-d8 about 50 ms, nash and stackelberg about 25 ms with a
 p95 of about 75 ms; fewer CAVs are live later in an episode; the shield and the anytime and

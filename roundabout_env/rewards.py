@@ -124,10 +124,10 @@ def interim_rewards(f_before: np.ndarray, i_before: np.ndarray, f_after: np.ndar
 # Paper reward (Sec. III-D)
 # ----------------------------------------------------------------------------------------
 
-_W_C2C, _W_C2H, _W_C2B, _W_C2B_CAP, W_TERMINAL, _W_V, _W_P, _W_PROGRESS, _W_A, _W_PHI, \
+_W_C2C, _W_C2H, _W_C2B, _W_C2B_CAP, W_TERMINAL, W_V, _W_P, _W_PROGRESS, _W_A, _W_PHI, \
     _W_JERK, _W_POSITION, _W_TRANS, _W_EXIT = range(14)
 """Indices of the paper reward's weight vector; ``W_TERMINAL`` (the crash / off-road penalty)
-is public for the game planners' rollouts."""
+is public for the game planners' rollouts, ``W_V`` (``w_v``) for the MCTS's horizon value."""
 
 
 _DEFAULT = PaperRewardConfig()
@@ -237,7 +237,7 @@ def _eff_kernel(f_b: np.ndarray, i_b: np.ndarray, f_a: np.ndarray, w: np.ndarray
         dv = f_a[F_V, v] - v_des
         e = f_a[F_E, v]
         ds = f_a[F_ODOMETER, v] - f_b[F_ODOMETER, v]
-        out[v] = -w[_W_V] * dv * dv - w[_W_P] * e * e + w[_W_PROGRESS] * ds / (v_des * dt)
+        out[v] = -w[W_V] * dv * dv - w[_W_P] * e * e + w[_W_PROGRESS] * ds / (v_des * dt)
 
 
 @njit(cache=True)

@@ -7,7 +7,15 @@ from conftest import collides_when_held, place
 import planners
 import roundabout_env
 from planners.mcts import FIXED_RISK_OVERRIDES, MctsConfig, MctsPlanner
-from planners.rollout import nominal_step, passes_refused_gap, yield_refusals
+from planners.rollout import (
+    N_VALUE_CFG,
+    horizon_value,
+    no_draws,
+    nominal_step,
+    passes_refused_gap,
+    rollout,
+    yield_refusals,
+)
 from planners.search import (
     C_V_DES,
     agent_parts,
@@ -44,6 +52,7 @@ from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
     ACTIVE,
     COLLIDED,
+    EXITED,
     F_S,
     F_V,
     I_COMMITTED,
@@ -412,6 +421,54 @@ def test_bad_config_is_refused():
         MctsConfig(d_max=0)
     with pytest.raises(ValueError, match="mode must be one of"):
         MctsConfig(mode="central")
+    with pytest.raises(ValueError, match="horizon_value must be >= 0"):
+        MctsConfig(horizon_value=-1.0)
+    with pytest.raises(ValueError, match="0 unless gamma < 1"):
+        MctsConfig(horizon_value=1.0, gamma=1.0)
+
+
+def test_horizon_value_hand_values():
+    """-weight w_v (v - v_des)^2 / (1 - gamma) per planned CAV on the road, 0 off it; a
+    rollout of no step is exactly it, and 0 weight adds nothing."""
+    params = make_params("case2")
+    st = WorldState.empty(3)
+    place(st, 0, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=5.0, speed=4.0,
+          is_cav=True, agent=0)
+    place(st, 1, params, stage=RING, arm_in=1, arm_out=3, lane=0, s=40.0, speed=6.5,
+          is_cav=True, agent=1)
+    place(st, 2, params, stage=RING, arm_in=2, arm_out=0, lane=1, s=80.0, speed=3.0,
+          is_cav=True, agent=2)
+    st.i[I_STATUS, 2] = EXITED
+    w = params.paper_reward.vector
+    slots = np.array([0, 1, 2])
+    hv = horizon_value(st.f, st.i, slots, w, 6.0, 0.95, 2.0)
+    w_v = params.paper_reward.w_v
+    assert np.allclose(hv, [-2.0 * w_v * 4.0 / 0.05, -2.0 * w_v * 0.25 / 0.05, 0.0])
+    geo = params.geometry.kernel_arrays
+    vc = np.zeros(N_VALUE_CFG)
+    args = (st.f, st.i, 0.0, 0, np.zeros((1, 2, 3)), no_draws(1, 3)[0], *geo, params.kernel,
+            w, 6.0, np.ones(3), 0.95, slots, vc)
+    assert np.array_equal(rollout(*args, 2.0), hv)
+    assert np.array_equal(rollout(*args, 0.0), np.zeros(3))
+
+
+def test_horizon_value_changes_the_decisions():
+    """mcts-d8-hv is another planner than mcts-d8 on Case 2 (a leaf value that matters)."""
+    env = roundabout_env.parallel_env("case2")
+    obs, _ = env.reset(seed=2)
+    plain = planners.make("mcts-d8", iterations=60)
+    valued = planners.make("mcts-d8-hv", iterations=60)
+    plain.reset(0)
+    valued.reset(0)
+    differ = 0
+    for _ in range(40):
+        if not env.agents:
+            break
+        snap = env.snapshot()
+        a, b = plain.act(obs, snap), valued.act(obs, snap)
+        differ += a != b
+        obs, *_ = env.step(a)
+    assert differ > 0
 
 
 def test_case2_episode_reaches_the_exits_without_collision():
