@@ -380,6 +380,7 @@ def _rollout_steps(f: np.ndarray, i: np.ndarray, t: float, n_steps: int, draws: 
                    f_b: np.ndarray, i_b: np.ndarray, buffers: tuple) -> np.ndarray:
     """The steps of :func:`rollout` on its copy ``(f, i)`` of the world and noise ``draws``.
 
+    ``horizon_weight``: :func:`horizon_value`'s weight after the last step (0: none);
     ``idle``, ``no_lc``, ``keep``: zero commands; ``no_pairs_*``, ``no_c2b``: the empty
     assessment the rollout rewards are scored with; ``f_b, i_b``: the state before a step;
     ``buffers``: ``step_buffers``. Works on borrowed views of its arrays

@@ -35,8 +35,8 @@ Rows of ``floats`` (``[N_FLOAT_ROWS, M]`` float64):
 
 ``reward [M, A]``: each planned agent's value of the step the node's action belongs to
 (with the actions not yet chosen at their defaults; exact for a node that closes a joint
-action); ``value0 [M, A]``: each agent's return estimated at expansion (step value +
-discounted rollout). See ``planners.rollout.step_values``.
+action; not computed for an :data:`UNVALUED` node); ``value0 [M, A]``: each agent's return
+estimated at expansion (step value + discounted rollout). See ``planners.rollout.step_values``.
 
 ``sf [M, N_FLOAT, V]`` / ``si [M, N_INT, V]`` / ``st [M]``: the world state after the node's
 step (the root's: the decision state); ``default [M, V]``: the default discrete action of
@@ -95,7 +95,8 @@ class Tree:
         value0: ``[M, A]`` float64 return of each agent estimated at expansion.
         parts: ``[M, A, 2]`` float64: each planned agent's largest pair risk ratio ``Q /
             Q_th`` (0 without pairs) and its C2B distance ``d_c2b`` [m] in the node's state,
-            from the node's assessment (``search.agent_parts``; not set for the root).
+            from the node's assessment (``search.agent_parts``; not set for the root, only
+            the node's own agent's for an :data:`UNVALUED` node).
         sf: ``[M, N_FLOAT, V]`` float64 states.
         si: ``[M, N_INT, V]`` int64 states.
         st: ``[M]`` state times [s].
