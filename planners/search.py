@@ -90,14 +90,14 @@ from roundabout_env.geometry import ENTRY_ARC, EXIT_ARC
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import components_kernel
 from roundabout_env.safety.assessment import (
-    assess_from_prediction,
     assess_kernel,
+    assess_rest_from_prediction,
     assess_vehicle_from_prediction,
     assess_vehicle_kernel,
 )
 from roundabout_env.safety.params import S_C2B_MIN
 from roundabout_env.safety.prediction import predict_kernel
-from roundabout_env.safety.report import ROW_Q, ROW_THRESHOLD
+from roundabout_env.safety.report import N_PAIR_ROWS, ROW_Q, ROW_THRESHOLD
 from roundabout_env.state import ACTIVE, COLLIDED, I_STAGE, I_STATUS, OFFROAD
 
 # Entries of the search configuration vector ``cfg``.
@@ -400,12 +400,16 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
                                       conflicts, drivable, fillets, ring_radius, kp_nominal,
                                       horizon)
     st[c] = t0 + dt
+    judged = -1  # the slot whose pairs are assessed already, own_out and own_c2b theirs
+    own_out = np.empty((N_PAIR_ROWS, 0))
+    own_c2b = math.nan
     if si[base][I_STATUS, slot] == ACTIVE and not given_up:
         if not shared:  # the agent's own pairs first: most pruned children need no more
-            idx, out, d_c2b = assess_vehicle_from_prediction(f, i, fpred, ipred, conflicts,
-                                                             drivable, fillets, sp, slot)
-            parts[c, k, 0] = pair_ratio(slot, idx, out)
-            parts[c, k, 1] = d_c2b
+            idx, own_out, own_c2b = assess_vehicle_from_prediction(
+                f, i, fpred, ipred, conflicts, drivable, fillets, sp, slot)
+            judged = slot
+            parts[c, k, 0] = pair_ratio(slot, idx, own_out)
+            parts[c, k, 1] = own_c2b
         forced_entry = passes_refused_gap(refused[base, slot], f, i, seg, slot, -levels[0])
         safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slot],
                                    forced_entry)
@@ -415,8 +419,9 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
     flags = FORCED if given_up else SAFE if safe else 0
     if not shared:
         if safe:
-            idx, out, veh, _ = assess_from_prediction(f, i, fpred, ipred, conflicts, drivable,
-                                                      fillets, sp)
+            idx, out, veh, _ = assess_rest_from_prediction(f, i, fpred, ipred, conflicts,
+                                                           drivable, fillets, sp, judged,
+                                                           own_out, own_c2b)
             reward[c] = assessed_values(sf[base], si[base], f, i, idx, out, veh, conflicts,
                                         kp_nominal, w, cfg[C_V_DES], slots, wt, vc)
             agent_parts(idx, out, veh, slots, parts[c])

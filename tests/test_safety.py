@@ -519,11 +519,13 @@ def test_assess_snapshot_and_errors():
 
 def test_one_vehicle_assessment_is_its_rows_of_the_full_one():
     """assess_vehicle_kernel (the fallbacks' and the shield's) gives, for each vehicle, the
-    full assessment's rows of exactly that vehicle's pairs and its C2B distance, bit for bit,
-    and assess_from_prediction the full assessment itself."""
+    full assessment's rows of exactly that vehicle's pairs and its C2B distance, bit for bit;
+    assess_from_prediction gives the full assessment itself, and so does
+    assess_rest_from_prediction given one vehicle's part (the MCTS's expansion)."""
     from roundabout_env.safety.assessment import (
         assess_from_prediction,
         assess_kernel,
+        assess_rest_from_prediction,
         assess_vehicle_kernel,
     )
     from roundabout_env.safety.params import nominal_kernel, safety_vector
@@ -549,6 +551,10 @@ def test_one_vehicle_assessment_is_its_rows_of_the_full_one():
             assert np.array_equal(vidx, idx[:, mine])
             assert np.array_equal(vout, out[:, mine], equal_nan=True)
             assert np.array_equal(d_c2b, veh[0, slot], equal_nan=True)
+            rest = assess_rest_from_prediction(st_.f, st_.i, fpred, ipred, geo[3], geo[4],
+                                               geo[5], sp, slot, vout, d_c2b)
+            for a, b in zip((idx, out, veh, cavs), rest, strict=True):
+                assert np.array_equal(a, b, equal_nan=True)
             checked += vidx.shape[1]
         env.step({a: 7 for a in env.agents})
     assert checked > 300

@@ -152,22 +152,23 @@ def _is_pair(ins: np.ndarray, i: int, j: int) -> bool:
 
 
 @njit(cache=True)
-def _pairs(ins: np.ndarray, slot: int) -> np.ndarray:
-    """``[3, P]`` int64 rows ``i``, ``j``, kind of the assessed pairs.
+def _pairs(ins: np.ndarray, slot: int, own: bool) -> np.ndarray:
+    """``[3, P]`` int64 rows ``i``, ``j``, kind of the assessed pairs, in assessment order.
 
-    Every assessed pair when ``slot < 0``, else only those of the vehicle in ``slot``.
+    Every assessed pair when ``slot < 0``; else those of the vehicle in ``slot`` (``own``)
+    or all the others (not ``own``).
     """
     n_v = ins.shape[1]
     n_p = 0
     for i in range(n_v):
         for j in range(n_v):
-            if _is_pair(ins, i, j) and (slot < 0 or i == slot or j == slot):
+            if _is_pair(ins, i, j) and (slot < 0 or (i == slot or j == slot) == own):
                 n_p += 1
     idx = np.empty((3, n_p), dtype=np.int64)
     n_p = 0
     for i in range(n_v):
         for j in range(n_v):
-            if _is_pair(ins, i, j) and (slot < 0 or i == slot or j == slot):
+            if _is_pair(ins, i, j) and (slot < 0 or (i == slot or j == slot) == own):
                 idx[0, n_p] = i
                 idx[1, n_p] = j
                 idx[2, n_p] = KIND_C2H if ins[I_IS_CAV, j] == 0 else KIND_C2C
@@ -272,27 +273,66 @@ def _c2b_distance(fs: np.ndarray, drivable: np.ndarray, fillets: np.ndarray, sp:
 
 
 @njit(cache=True)
+def _own_c2b(fs: np.ndarray, ins: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
+             sp: np.ndarray, slot: int) -> float:
+    """``d_c2b`` of the vehicle in ``slot`` [m], ``nan`` unless it is active."""
+    if ins[I_STATUS, slot] != ACTIVE:
+        return math.nan
+    ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
+    return _c2b_distance(fs, drivable, fillets, sp, ring_lo, ring_hi, edges, slot)
+
+
+@njit(cache=True)
 def assess_from_prediction(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray,
                            ipred: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
                            fillets: np.ndarray, sp: np.ndarray) -> tuple:
     """:func:`assess_kernel` of the state ``fs, ins`` given its nominal prediction.
 
     ``fpred, ipred``: ``predict_kernel`` of that state over the horizon (a caller that needs
-    the prediction for more than one assessment makes it once). Works on borrowed views of
-    its arrays (:mod:`roundabout_env.borrow`).
+    the prediction for more than one assessment makes it once).
     """
-    fs, ins, fpred, ipred, conflicts, drivable, fillets, sp = borrow(
-        (fs, ins, fpred, ipred, conflicts, drivable, fillets, sp))
+    return assess_rest_from_prediction(fs, ins, fpred, ipred, conflicts, drivable, fillets, sp,
+                                       -1, np.empty((N_PAIR_ROWS, 0)), math.nan)
+
+
+@njit(cache=True)
+def assess_rest_from_prediction(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray,
+                                ipred: np.ndarray, conflicts: np.ndarray,
+                                drivable: np.ndarray, fillets: np.ndarray, sp: np.ndarray,
+                                slot: int, own_out: np.ndarray, own_c2b: float) -> tuple:
+    """:func:`assess_from_prediction` with one vehicle's part known already.
+
+    ``own_out`` and ``own_c2b``: :func:`assess_vehicle_from_prediction`'s rows and C2B
+    distance of the vehicle in ``slot`` on the same state and prediction (``slot < 0``:
+    none known); only the other pairs and distances are computed, so a vehicle judged first
+    is not assessed twice. Works on borrowed views of its arrays
+    (:mod:`roundabout_env.borrow`).
+    """
+    fs, ins, fpred, ipred, conflicts, drivable, fillets, sp, own_out = borrow(
+        (fs, ins, fpred, ipred, conflicts, drivable, fillets, sp, own_out))
     n_v = fs.shape[1]
-    idx = _pairs(ins, -1)
-    out = _pair_values(fs, ins, fpred, ipred, idx, conflicts, sp)
+    idx = _pairs(ins, -1, True)
+    if slot < 0:
+        out = _pair_values(fs, ins, fpred, ipred, idx, conflicts, sp)
+    else:
+        rest = _pair_values(fs, ins, fpred, ipred, _pairs(ins, slot, False), conflicts, sp)
+        out = np.empty((N_PAIR_ROWS, idx.shape[1]))
+        n_own = n_rest = 0
+        for p in range(idx.shape[1]):  # both parts keep the assessment order
+            if idx[0, p] == slot or idx[1, p] == slot:
+                out[:, p] = own_out[:, n_own]
+                n_own += 1
+            else:
+                out[:, p] = rest[:, n_rest]
+                n_rest += 1
     veh = np.zeros((2, n_v))
     ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
     n_a = 0
     for v in range(n_v):
         veh[0, v] = math.nan
         if ins[I_STATUS, v] == ACTIVE:
-            veh[0, v] = _c2b_distance(fs, drivable, fillets, sp, ring_lo, ring_hi, edges, v)
+            veh[0, v] = own_c2b if v == slot else _c2b_distance(fs, drivable, fillets, sp,
+                                                                 ring_lo, ring_hi, edges, v)
             veh[1, v] = c2b_penalty_one(veh[0, v], sp)
             if ins[I_IS_CAV, v] == 1:
                 n_a += 1
@@ -331,13 +371,9 @@ def assess_vehicle_from_prediction(fs: np.ndarray, ins: np.ndarray, fpred: np.nd
     """:func:`assess_vehicle_kernel` given the state's nominal prediction ``fpred, ipred``."""
     fs, ins, fpred, ipred, conflicts, drivable, fillets, sp = borrow(
         (fs, ins, fpred, ipred, conflicts, drivable, fillets, sp))
-    idx = _pairs(ins, slot)
+    idx = _pairs(ins, slot, True)
     out = _pair_values(fs, ins, fpred, ipred, idx, conflicts, sp)
-    d_c2b = math.nan
-    if ins[I_STATUS, slot] == ACTIVE:
-        ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
-        d_c2b = _c2b_distance(fs, drivable, fillets, sp, ring_lo, ring_hi, edges, slot)
-    return idx, out, d_c2b
+    return idx, out, _own_c2b(fs, ins, drivable, fillets, sp, slot)
 
 
 @njit(cache=True)
@@ -373,14 +409,14 @@ def assess_vehicle_kernel(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.nd
         ``(idx [3, P], out [N_PAIR_ROWS, P], d_c2b)``: the vehicle's assessed pairs, their
         rows, and its C2B distance [m] (``nan`` unless it is active).
     """
-    if _pairs(ins, slot).shape[1] == 0:
-        fpred = np.empty((1, fs.shape[0], fs.shape[1]))
-        ipred = np.empty((1, ins.shape[0], ins.shape[1]), dtype=np.int64)
+    idx = _pairs(ins, slot, True)
+    if idx.shape[1] == 0:
+        out = np.empty((N_PAIR_ROWS, 0))
     else:
         fpred, ipred = predict_kernel(fs, ins, t0, seg, merge_theta, diverge_theta, conflicts,
                                       drivable, fillets, ring_radius, kp, horizon)
-    return assess_vehicle_from_prediction(fs, ins, fpred, ipred, conflicts, drivable, fillets,
-                                          sp, slot)
+        out = _pair_values(fs, ins, fpred, ipred, idx, conflicts, sp)
+    return idx, out, _own_c2b(fs, ins, drivable, fillets, sp, slot)
 
 
 def assess(snapshot_or_state: Any, params: Params | None = None) -> SafetyReport:
