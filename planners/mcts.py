@@ -65,6 +65,7 @@ from planners.search import (
     C_C_PW,
     C_D_MAX,
     C_E_EXP,
+    C_FALLBACK_STEPS,
     C_GAMMA,
     C_HORIZON_VALUE,
     C_V_DES,
@@ -138,6 +139,9 @@ class MctsConfig:
     """Weight of a leaf value at the horizon (``rollout.horizon_value``): each planned CAV on
     the road is charged ``-w_v (v - v_des)^2`` for every step after the horizon as if it
     kept its speed there; 0 (the paper): the return ends at the horizon [-]."""
+    fallback_steps: int | None = None
+    """Steps over which the fallback of an agent with no safe action scores each candidate
+    held (``search.held_risk``); ``None``: ``d_max`` [-]."""
 
     def __post_init__(self) -> None:
         """Validate the fields (``ValueError`` naming the field)."""
@@ -160,6 +164,8 @@ class MctsConfig:
         if not self.horizon_value >= 0.0 or (self.horizon_value > 0.0 and self.gamma >= 1.0):
             raise ValueError(f"horizon_value must be >= 0, and 0 unless gamma < 1, got "
                              f"{self.horizon_value} with gamma {self.gamma}")
+        if self.fallback_steps is not None and self.fallback_steps < 1:
+            raise ValueError(f"fallback_steps must be >= 1 or None, got {self.fallback_steps}")
         if self.max_nodes < 2 or self.chunk < 1:
             raise ValueError(f"max_nodes must be >= 2 and chunk >= 1, got {self.max_nodes}, "
                              f"{self.chunk}")
@@ -242,6 +248,7 @@ class MctsPlanner:
         vec[C_D_MAX] = cfg.d_max
         vec[C_V_DES] = d.v_des
         vec[C_HORIZON_VALUE] = cfg.horizon_value
+        vec[C_FALLBACK_STEPS] = cfg.d_max if cfg.fallback_steps is None else cfg.fallback_steps
         nominal = nominal_kernel(inner)
         reward = params.paper_reward
         credit = np.zeros(N_VALUE_CFG)
@@ -418,11 +425,18 @@ def mcts_d8_belief(**overrides: Any) -> MctsPlanner:
 
 HORIZON_VALUE_WEIGHT = 3.0
 """``MctsConfig.horizon_value`` of the registered ``mcts-d8-hv`` [-]."""
+HV_FALLBACK_STEPS = 16
+"""``MctsConfig.fallback_steps`` of the registered ``mcts-d8-hv``: twice its horizon [-]."""
 
 
 def mcts_d8_hv(**overrides: Any) -> MctsPlanner:
-    """The proposed method with a leaf value for the speed after the horizon."""
-    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT),
+    """The proposed method looking past its horizon.
+
+    A leaf value for the speed after it, and a fallback that scores an agent's held actions
+    over twice its length.
+    """
+    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
+                                  fallback_steps=HV_FALLBACK_STEPS),
                        name="mcts-d8-hv", **overrides)
 
 

@@ -101,8 +101,9 @@ from roundabout_env.safety.report import N_PAIR_ROWS, ROW_Q, ROW_THRESHOLD
 from roundabout_env.state import ACTIVE, COLLIDED, I_STAGE, I_STATUS, OFFROAD
 
 # Entries of the search configuration vector ``cfg``.
-C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES, C_HORIZON_VALUE = range(7)
-N_CFG = 7
+(C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES, C_HORIZON_VALUE,
+ C_FALLBACK_STEPS) = range(8)
+N_CFG = 8
 
 # Entries of ``counts``.
 K_NODES, K_EXPANDED, K_UNSAFE, K_ITERATIONS = range(4)
@@ -692,12 +693,14 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats
                       wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray) -> int:
     """Flag the least risky child of ``x`` ``FORCED``; return it (every child is unsafe).
 
-    Least risky by :func:`held_risk` among the children that are not ``HARD`` (all of them
-    if every one is, :func:`held_risks`), within a tolerance of ``FALLBACK_TOLERANCE`` times
-    the least risk: among the children that close, the first in prior order (the default
-    action first). Two stopped vehicles close to each other are each least at risk standing
-    still, so a strict minimum would hold them there for ever; the default action resolves
-    who goes first by the priority rules.
+    Least risky by :func:`held_risk` over ``cfg[C_FALLBACK_STEPS]`` steps among the children
+    that are not ``HARD`` (all of them if every one is, :func:`held_risks`), within a
+    tolerance of ``FALLBACK_TOLERANCE`` times the least risk: among the children that close,
+    the first in prior order (the default action first). Two stopped vehicles close to each
+    other are each least at risk standing still, so a strict minimum would hold them there
+    for ever; the default action resolves who goes first by the priority rules. A window
+    longer than the horizon lets the one that goes first be seen clearing the other (a car
+    starting from rest needs more than 1.6 s to leave a neighbour's zone).
     """
     n = ints[T_N_CHILDREN, x]
     kids = children[x, :n]
@@ -705,7 +708,7 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats
                        (ints[T_FLAGS, kids] & HARD) != 0, floats[T_RISK, kids], path_actions,
                        sf, si, st, default, seg, merge_theta, diverge_theta, conflicts,
                        drivable, fillets, ring_radius, kp_nominal, sp, horizon, levels, slots,
-                       int(cfg[C_D_MAX]))
+                       int(cfg[C_FALLBACK_STEPS]))
     best = children[x, least_risky(risks)]
     value_node(best, ints, reward, parts, sf, si, st, default, seg, merge_theta, diverge_theta,
                conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon, w, levels,

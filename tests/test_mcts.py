@@ -42,10 +42,10 @@ from planners.tree import (
 )
 from roundabout_env.actions import fill_controls
 from roundabout_env.config import apply_overrides
-from roundabout_env.dynamics import Controls, step
+from roundabout_env.dynamics import Controls, step, update_pose
 from roundabout_env.env import Snapshot
 from roundabout_env.episode import run_episode
-from roundabout_env.geometry import ENTRY_LINE, RING, SEG_LEN, seg_id
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, RING, SEG_LEN, seg_id
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.safety import assess
 from roundabout_env.scenarios import make_params
@@ -53,6 +53,8 @@ from roundabout_env.state import (
     ACTIVE,
     COLLIDED,
     EXITED,
+    F_COMMIT_AGE,
+    F_PHI,
     F_S,
     F_V,
     I_COMMITTED,
@@ -425,6 +427,49 @@ def test_bad_config_is_refused():
         MctsConfig(horizon_value=-1.0)
     with pytest.raises(ValueError, match="0 unless gamma < 1"):
         MctsConfig(horizon_value=1.0, gamma=1.0)
+    with pytest.raises(ValueError, match="fallback_steps must be >= 1"):
+        MctsConfig(fallback_steps=0)
+
+
+def standoff(params):
+    """Two stopped CAVs of Case 2 seed 0, episode 36 (``mcts-d8-hv`` before
+    ``fallback_steps``): cav_0 on the inner ring lane, halfway through a lane change, 10 m
+    past the merge point of arm 0's left entry, where cav_1 stands committed, 7.5 m away."""
+    st = WorldState.empty(2)
+    place(st, 0, params, stage=RING, arm_in=3, arm_out=1, lane=0, s=128.5, speed=0.0,
+          is_cav=True, agent=0, e=1.16)
+    st.f[F_PHI, 0] = 0.35
+    update_pose(st.f, st.i, params.geometry.seg, 0)
+    place(st, 1, params, stage=ENTRY_ARC, arm_in=0, arm_out=3, lane=0, s=2.19, speed=0.0,
+          is_cav=True, agent=1)
+    st.i[I_COMMITTED, 1] = 1
+    st.f[F_COMMIT_AGE, 1] = 12.8
+    return st
+
+
+def test_a_fallback_window_past_the_horizon_ends_a_standoff():
+    """Each CAV of the standoff is at risk (no safe action) and least at risk standing still
+    over the 8-step horizon, so with the default window they stand for ever; over 16 steps
+    cav_0 is seen clearing cav_1's zone, both drive off and nobody collides."""
+    params = make_params("case2", noise_model="none")
+    ends = {}
+    for steps in (None, 16):
+        planner = planners.make("mcts-d8-hv", fallback_steps=steps)
+        planner.reset(0)
+        st, rng = standoff(params), np.random.default_rng(0)
+        for _ in range(60):
+            snap = snapshot_of(st, params, n_agents=2)
+            if not snap.agents:
+                break
+            controls = Controls.idle(st.n)
+            for agent, action in planner.act({}, snap).items():
+                fill_controls(controls, int(agent.split("_")[1]), action, "discrete", params)
+            st = step(st, controls, params, rng)
+        ends[steps] = st
+    stuck, freed = ends[None], ends[16]
+    assert np.array_equal(stuck.i[I_STAGE], [RING, ENTRY_ARC]) and np.all(stuck.f[F_V] < 0.1)
+    assert np.all(freed.i[I_STAGE] > [RING, ENTRY_ARC]) and np.all(freed.f[F_V] > 3.0)
+    assert not np.any(freed.i[I_STATUS] == COLLIDED)
 
 
 def test_horizon_value_hand_values():
