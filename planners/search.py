@@ -607,13 +607,14 @@ def held_risk(base: int, k: int, action: int, path_actions: np.ndarray,
               conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
               ring_radius: np.ndarray, kp_nominal: np.ndarray, sp: np.ndarray, horizon: int,
               levels: np.ndarray, slots: np.ndarray, d_max: int, cutoff: float) -> float:
-    """Risk of ``action`` for planned agent ``k`` over the horizon (the fallback's score).
+    """Risk of ``action`` for planned agent ``k`` over ``d_max`` steps (the fallback's score).
 
-    From the state of node ``base``, ``d_max`` nominal steps with this action held, the
+    From the state of node ``base``, ``d_max`` nominal steps (the fallback window,
+    ``MctsConfig.fallback_steps``, the horizon by default) with this action held, the
     actions ``path_actions[:k]`` of the earlier agents held, and every other CAV on the
-    default policy; the score is
-    the mean over the steps of the agent's risk score (``agent_risk``), so a crash within the
-    horizon (:data:`UNSAFE_RISK`) outweighs any risk short of it. Infinite as soon as the
+    default policy; the score is the mean over the steps of the agent's risk score
+    (``agent_risk``), so a crash within the window (:data:`UNSAFE_RISK`) outweighs any risk
+    short of it. Infinite as soon as the
     sum so far over ``d_max`` exceeds ``cutoff`` (the scores are >= 0, so the mean would
     too; ``inf``: never).
     """

@@ -31,7 +31,7 @@ Rows of ``floats`` (``[N_FLOAT_ROWS, M]`` float64):
 - ``T_RISK``: one-step risk score of the node's agent after the step (max ``Q / Q_th`` over
   its pairs, plus the C2B and yield shortfalls); it ranks the actions of an agent left with
   no safe one deeper in the tree, while in the first look-ahead step the fallback ranks them
-  by their risk over the horizon (``search.held_risk``).
+  by their risk over its window, the horizon by default (``search.held_risk``).
 
 ``reward [M, A]``: each planned agent's value of the step the node's action belongs to
 (with the actions not yet chosen at their defaults; exact for a node that closes a joint
