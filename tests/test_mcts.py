@@ -92,16 +92,18 @@ def yield_scene(params, ring_speed=7.0, gap=20.0, to_yield=5.0, speed=4.0):
     return st
 
 
-def drive(state, params, planner, steps):
-    """Closed loop on the core: the planner's action for cav_0, the world's own HDVs."""
+def drive(state, params, planner, steps, n_agents=1):
+    """Closed loop on the core: the planner's actions for the CAVs in slots ``0 ..
+    n_agents - 1`` (agent ``cav_k`` in slot ``k``), the world's own HDVs."""
     rng = np.random.default_rng(0)
     history = [state]
     for _ in range(steps):
-        snap = snapshot_of(state, params)
+        snap = snapshot_of(state, params, n_agents)
         if not snap.agents:
             break
         controls = Controls.idle(state.n)
-        fill_controls(controls, 0, planner.act({}, snap)["cav_0"], "discrete", params)
+        for agent, action in planner.act({}, snap).items():
+            fill_controls(controls, int(agent.split("_")[1]), action, "discrete", params)
         state = step(state, controls, params, rng)
         history.append(state)
     return history
@@ -433,8 +435,8 @@ def test_bad_config_is_refused():
 
 def standoff(params):
     """Two stopped CAVs of Case 2 seed 0, episode 36 (``mcts-d8-hv`` before
-    ``fallback_steps``): cav_0 on the inner ring lane, halfway through a lane change, 10 m
-    past the merge point of arm 0's left entry, where cav_1 stands committed, 7.5 m away."""
+    ``fallback_steps``): cav_0 on the inner ring lane, halfway through a lane change, and
+    cav_1 committed on arm 0's left entry arc beside it, 7.5 m away."""
     st = WorldState.empty(2)
     place(st, 0, params, stage=RING, arm_in=3, arm_out=1, lane=0, s=128.5, speed=0.0,
           is_cav=True, agent=0, e=1.16)
@@ -456,16 +458,7 @@ def test_a_fallback_window_past_the_horizon_ends_a_standoff():
     for steps in (None, 16):
         planner = planners.make("mcts-d8-hv", fallback_steps=steps)
         planner.reset(0)
-        st, rng = standoff(params), np.random.default_rng(0)
-        for _ in range(60):
-            snap = snapshot_of(st, params, n_agents=2)
-            if not snap.agents:
-                break
-            controls = Controls.idle(st.n)
-            for agent, action in planner.act({}, snap).items():
-                fill_controls(controls, int(agent.split("_")[1]), action, "discrete", params)
-            st = step(st, controls, params, rng)
-        ends[steps] = st
+        ends[steps] = drive(standoff(params), params, planner, 60, n_agents=2)[-1]
     stuck, freed = ends[None], ends[16]
     assert np.array_equal(stuck.i[I_STAGE], [RING, ENTRY_ARC]) and np.all(stuck.f[F_V] < 0.1)
     assert np.all(freed.i[I_STAGE] > [RING, ENTRY_ARC]) and np.all(freed.f[F_V] > 3.0)
