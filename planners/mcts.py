@@ -42,6 +42,7 @@ depend on the machine's speed).
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 from functools import partial
@@ -84,10 +85,12 @@ from roundabout_env.config import Params, apply_overrides
 from roundabout_env.credit import CREDIT_CODES
 from roundabout_env.env import Snapshot
 from roundabout_env.safety.params import nominal_kernel, safety_vector
-from roundabout_env.state import ACTIVE, I_IS_CAV, I_STATUS
+from roundabout_env.state import ACTIVE, F_V, I_IS_CAV, I_STATUS
 
 MODES = ("joint", "decoupled", "decentralised")
 RISK_MODELS = ("adaptive", "fixed")
+STANDSTILL = 0.1
+"""Speed below which a CAV counts as standing (``MctsConfig.standoff_s``) [m/s]."""
 
 FIXED_RISK_OVERRIDES: tuple[tuple[str, Any], ...] = (
     ("kappa_v", 0.0), ("beta_v", 0.0), ("beta_phi", 0.0), ("beta_l", 0.0),
@@ -142,6 +145,10 @@ class MctsConfig:
     fallback_steps: int | None = None
     """Steps over which the fallback of an agent with no safe action scores each candidate
     held (``search.held_risk``); ``None``: ``d_max`` [-]."""
+    standoff_s: float | None = None
+    """A CAV that has stood (below ``STANDSTILL``) with no safe action for this long takes
+    its default action, unless that is ``HARD`` (``search.force_least_risky``); ``None``
+    (the paper): never. Joint and decentralised modes [s]."""
 
     def __post_init__(self) -> None:
         """Validate the fields (``ValueError`` naming the field)."""
@@ -166,6 +173,10 @@ class MctsConfig:
                              f"{self.horizon_value} with gamma {self.gamma}")
         if self.fallback_steps is not None and self.fallback_steps < 1:
             raise ValueError(f"fallback_steps must be >= 1 or None, got {self.fallback_steps}")
+        if self.standoff_s is not None and (not self.standoff_s > 0.0
+                                            or self.mode == "decoupled"):
+            raise ValueError(f"standoff_s must be > 0 or None, and None in the decoupled "
+                             f"mode, got {self.standoff_s} in mode {self.mode!r}")
         if self.max_nodes < 2 or self.chunk < 1:
             raise ValueError(f"max_nodes must be >= 2 and chunk >= 1, got {self.max_nodes}, "
                              f"{self.chunk}")
@@ -220,6 +231,8 @@ class MctsPlanner:
         """The tree of the last search (the last agent's in ``"decentralised"`` mode); it is
         reused, so read it before the next ``act``."""
         self._trees: dict[tuple[int, int, int], Tree] = {}
+        self._stood: dict[str, float] = {}
+        self._last_t = -math.inf
 
     def reset(self, seed: int | None = None) -> None:
         """Reseed the look-ahead's HDV draws and forget the belief (same seed, same decisions).
@@ -230,6 +243,8 @@ class MctsPlanner:
         self._rng = np.random.default_rng(seed)
         self._belief_rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         self._belief = None
+        self._stood = {}
+        self._last_t = -math.inf
         self.last_stats = {}
 
     def _view(self, params: Params) -> _World:
@@ -278,19 +293,22 @@ class MctsPlanner:
         slots = np.array([snapshot.slot(a) for a in agents], dtype=np.int64)
         cav = (state.i[I_IS_CAV] == 1) & (state.i[I_STATUS] == ACTIVE)
         self._observe(snapshot, view)
+        standoff = self._standoffs(agents, state.t)
         totals = np.zeros(6)
         if self.config.mode in ("joint", "decoupled"):
             wt = cav.astype(np.float64)
-            chosen, safe = self._search(view, state, slots, wt, view.credit, start, totals)
+            chosen, safe = self._search(view, state, slots, wt, view.credit, standoff, start,
+                                        totals)
         else:
             chosen = np.empty(len(agents), dtype=np.int64)
             safe = np.empty(len(agents), dtype=np.int64)
             for k, slot in enumerate(slots):
                 wt = view.lambda_cav * cav.astype(np.float64)
                 wt[slot] = 1.0
-                c, s = self._search(view, state, slots[k:k + 1], wt, view.team, start,
-                                    totals)
+                c, s = self._search(view, state, slots[k:k + 1], wt, view.team,
+                                    standoff[k:k + 1], start, totals)
                 chosen[k], safe[k] = c[0], s[0]
+        self._count_standing(agents, slots, state, safe, snapshot.params.dynamics.dt)
         out = {a: self._to_env_action(int(chosen[k]), int(slots[k]), snapshot, view)
                for k, a in enumerate(agents)}
         expanded = totals[1]
@@ -306,6 +324,38 @@ class MctsPlanner:
         }
         return out
 
+    def _standoffs(self, agents: list[str], t: float) -> np.ndarray:
+        """``[A]`` whether each agent has stood without a safe action for ``standoff_s``.
+
+        A new episode (the clock went back) forgets the counts.
+        """
+        if t <= self._last_t:
+            self._stood = {}
+        self._last_t = t
+        limit = self.config.standoff_s
+        if limit is None:
+            return np.zeros(len(agents), dtype=np.bool_)
+        return np.array([self._stood.get(a, 0.0) >= limit - 1e-9 for a in agents],
+                        dtype=np.bool_)
+
+    def _count_standing(self, agents: list[str], slots: np.ndarray, state: Any,
+                        safe: np.ndarray, dt: float) -> None:
+        """Add ``dt`` [s] to each agent that stands without a safe action, else reset it.
+
+        Once past ``standoff_s`` an agent keeps counting while it has no safe action, moving
+        or not, so that it does not stop again as soon as it creeps off.
+        """
+        if self.config.standoff_s is None:
+            return
+        limit = self.config.standoff_s
+        stood = {}
+        for k, a in enumerate(agents):
+            before = self._stood.get(a, 0.0)
+            standing = state.f[F_V, slots[k]] < STANDSTILL or before >= limit - 1e-9
+            if safe[k] == 0 and standing:
+                stood[a] = before + dt
+        self._stood = stood
+
     def _observe(self, snapshot: Snapshot, view: _World) -> None:
         """Update the belief with this step's view (a new belief for a new episode)."""
         cfg = self.config.belief
@@ -320,7 +370,7 @@ class MctsPlanner:
                       view.levels)
 
     def _search(self, view: _World, state: Any, slots: np.ndarray, wt: np.ndarray,
-                vc: np.ndarray, start: float,
+                vc: np.ndarray, standoff: np.ndarray, start: float,
                 totals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.config
         n_agents = slots.shape[0]
@@ -368,7 +418,7 @@ class MctsPlanner:
             result = decide_decoupled(tree.floats, *rest[4:], *geo, view.kp_nominal, view.sp,
                                       view.horizon, view.levels, slots, view.cfg)
         else:
-            result = decide(*common, *first)
+            result = decide(*common, *first, standoff)
         self.last_tree = tree
         counts = tree.counts
         totals[0] += done
@@ -438,6 +488,22 @@ def mcts_d8_hv(**overrides: Any) -> MctsPlanner:
     return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
                                   fallback_steps=HV_FALLBACK_STEPS),
                        name="mcts-d8-hv", **overrides)
+
+
+STANDOFF_S = 3.0
+"""``MctsConfig.standoff_s`` of the registered ``mcts-d8-hv-creep``: twice the slowest default
+driver's reaction time (1.5 s), chosen before it was measured [s]."""
+
+
+def mcts_d8_hv_creep(**overrides: Any) -> MctsPlanner:
+    """``mcts-d8-hv`` that creeps through a standoff.
+
+    A CAV that has stood with no safe action for ``STANDOFF_S`` takes its default action
+    unless that is ``HARD`` (``MctsConfig.standoff_s``).
+    """
+    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
+                                  fallback_steps=HV_FALLBACK_STEPS, standoff_s=STANDOFF_S),
+                       name="mcts-d8-hv-creep", **overrides)
 
 
 def mcts_d8_mode(mode: str, **overrides: Any) -> MctsPlanner:

@@ -691,7 +691,8 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats
                       conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
                       ring_radius: np.ndarray, kp_nominal: np.ndarray, sp: np.ndarray,
                       horizon: int, w: np.ndarray, levels: np.ndarray, slots: np.ndarray,
-                      wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray) -> int:
+                      wt: np.ndarray, cfg: np.ndarray, vc: np.ndarray,
+                      prefer_default: bool) -> int:
     """Flag the least risky child of ``x`` ``FORCED``; return it (every child is unsafe).
 
     Least risky by :func:`held_risk` over ``cfg[C_FALLBACK_STEPS]`` steps among the children
@@ -702,9 +703,25 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats
     for ever; the default action resolves who goes first by the priority rules. A window
     longer than the horizon lets the one that goes first be seen clearing the other (a car
     starting from rest needs more than 1.6 s to leave a neighbour's zone).
+
+    With ``prefer_default`` (the agent has stood without a safe action for
+    ``MctsConfig.standoff_s``) the default action is flagged instead, unless it is ``HARD``
+    (a predicted crash, leaving the road or passing a refused gap): a driver stopped in a
+    standoff that the priority rules give it creeps through at last, as people do, where the
+    least risky action would be to stand for ever.
     """
     n = ints[T_N_CHILDREN, x]
     kids = children[x, :n]
+    if prefer_default:
+        slot = slots[ints[T_LEVEL, x] % slots.shape[0]]
+        own = reference_action(default[ints[T_BASE, x], slot])
+        for c in kids:
+            if ints[T_ACTION, c] == own and (ints[T_FLAGS, c] & HARD) == 0:
+                value_node(c, ints, reward, parts, sf, si, st, default, seg, merge_theta,
+                           diverge_theta, conflicts, drivable, fillets, ring_radius, kp_nominal,
+                           sp, horizon, w, levels, slots, wt, cfg, vc)
+                ints[T_FLAGS, c] |= FORCED
+                return c
     risks = held_risks(ints[T_BASE, x], ints[T_LEVEL, x] % slots.shape[0], ints[T_ACTION, kids],
                        (ints[T_FLAGS, kids] & HARD) != 0, floats[T_RISK, kids], path_actions,
                        sf, si, st, default, seg, merge_theta, diverge_theta, conflicts,
@@ -876,14 +893,15 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
            fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
            kp_rollout: np.ndarray, sp: np.ndarray, horizon: int, w: np.ndarray,
            levels: np.ndarray, slots: np.ndarray, wt: np.ndarray, cfg: np.ndarray,
-           vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray) -> np.ndarray:
+           vc: np.ndarray, noise: np.ndarray, drivers: np.ndarray,
+           standoff: np.ndarray) -> np.ndarray:
     """``[A]`` chosen actions and, row 1, whether each was safe (1) or forced (0).
 
     Agent by agent down the first look-ahead step: the most visited admissible child that
     is not ``DOOMED``, else the most visited admissible one; if that is not safe (the agent
     has no safe action), or the search did not reach the node, its remaining candidates are
     expanded in prior order until one is safe, else the least risky over the horizon
-    (:func:`force_least_risky`).
+    (:func:`force_least_risky`; its default action if ``standoff [A]`` is set for it).
     """
     n_agents = slots.shape[0]
     out = np.zeros((2, n_agents), dtype=np.int64)
@@ -912,7 +930,7 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
             best = force_least_risky(x, path_actions, ints, floats, children, reward, parts,
                                      sf, si, st, default, seg, merge_theta, diverge_theta,
                                      conflicts, drivable, fillets, ring_radius, kp_nominal, sp,
-                                     horizon, w, levels, slots, wt, cfg, vc)
+                                     horizon, w, levels, slots, wt, cfg, vc, standoff[k])
         out[0, k] = ints[T_ACTION, best]
         out[1, k] = 1 if (ints[T_FLAGS, best] & SAFE) != 0 else 0
         path_actions[k] = out[0, k]

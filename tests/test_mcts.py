@@ -431,6 +431,10 @@ def test_bad_config_is_refused():
         MctsConfig(horizon_value=1.0, gamma=1.0)
     with pytest.raises(ValueError, match="fallback_steps must be >= 1"):
         MctsConfig(fallback_steps=0)
+    with pytest.raises(ValueError, match="standoff_s must be > 0"):
+        MctsConfig(standoff_s=0.0)
+    with pytest.raises(ValueError, match="None in the decoupled mode"):
+        MctsConfig(standoff_s=3.0, mode="decoupled")
 
 
 def standoff(params):
@@ -463,6 +467,21 @@ def test_a_fallback_window_past_the_horizon_ends_a_standoff():
     assert np.array_equal(stuck.i[I_STAGE], [RING, ENTRY_ARC]) and np.all(stuck.f[F_V] < 0.1)
     assert np.all(freed.i[I_STAGE] > [RING, ENTRY_ARC]) and np.all(freed.f[F_V] > 3.0)
     assert not np.any(freed.i[I_STATUS] == COLLIDED)
+
+
+def test_a_cav_standing_without_a_safe_action_takes_its_default_after_standoff_s():
+    """The standoff above with the default fallback window: after standing for
+    ``standoff_s`` each CAV takes its default action (the priority rules'), so they drive
+    off in turn, without a collision."""
+    params = make_params("case2", noise_model="none")
+    planner = planners.make("mcts-d8-hv", fallback_steps=None, standoff_s=3.0)
+    planner.reset(0)
+    history = drive(standoff(params), params, planner, 60, n_agents=2)
+    patience = round(3.0 / params.dynamics.dt)
+    assert all(np.all(w.f[F_V] < 0.1) for w in history[:patience])
+    end = history[-1]
+    assert np.all(end.i[I_STAGE] > [RING, ENTRY_ARC]) and np.all(end.f[F_V] > 3.0)
+    assert not any(np.any(w.i[I_STATUS] == COLLIDED) for w in history)
 
 
 def test_horizon_value_hand_values():

@@ -1,0 +1,103 @@
+"""Replay one episode of a run and print how its traffic moves, to find where it jams.
+
+Example (the near-capacity jam of ``mcts-d8-hv``, README "A value for the speed after the
+horizon")::
+
+    python scripts/trace_episode.py --planner mcts-d8-hv --scenario demand --seed 0 \
+        --episode 12 --until 130 --override flow=720 --option standoff_s=3
+
+Episode ``--episode`` of a run seeded ``--seed`` is the one the benchmark and
+``scripts/simulate.py`` run at that index: the env reset with ``episode_seed(seed, episode)``
+and the planner with ``planner_seed`` of it. ``--override KEY=VALUE`` sets a scenario or model
+field as the benchmark's ``--override`` does; ``--option KEY=VALUE`` a field of the planner
+(``planners.make(name, KEY=VALUE)``). Every ``--every`` seconds of simulated time it prints one
+line: the time [s], the vehicles on the road, how many of them stand (below 0.1 m/s), and
+how many have exited and collided so far.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+import numpy as np
+
+import planners
+from roundabout_env.env import RoundaboutParallelEnv
+from roundabout_env.episode import episode_seed
+from roundabout_env.scenarios import PRESETS, make_params
+from roundabout_env.state import ACTIVE, COLLIDED, EXITED, F_V, I_STATUS
+from roundabout_env.streams import planner_seed
+
+STANDING = 0.1
+"""Speed below which a vehicle counts as standing [m/s]."""
+
+
+def _pairs(items: list[str], flag: str) -> dict[str, Any]:
+    """``KEY=VALUE`` strings as a dict, each value read as JSON if it parses, else a string."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"{flag} {item!r}: expected KEY=VALUE")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
+
+
+def traffic_line(env: RoundaboutParallelEnv) -> str:
+    """``t on_road standing exited collided`` of the env's world now."""
+    w = env.world
+    status = w.i[I_STATUS]
+    active = status == ACTIVE
+    standing = active & (w.f[F_V] < STANDING)
+    return (f"{w.t:7.1f} {int(active.sum()):4d} {int(standing.sum()):4d} "
+            f"{int(np.sum(status == EXITED)):4d} {int(np.sum(status == COLLIDED)):4d}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--planner", default="idm",
+                        help=f"one of {planners.names()}, or NAME+shield for any of them")
+    parser.add_argument("--scenario", default="case2", choices=sorted(PRESETS))
+    parser.add_argument("--seed", type=int, default=0, help="the run's seed")
+    parser.add_argument("--episode", type=int, default=0, help="the episode's index in the run")
+    parser.add_argument("--until", type=float, default=float("inf"),
+                        help="stop at this simulated time [s] (default: the episode's end)")
+    parser.add_argument("--every", type=float, default=10.0,
+                        help="simulated seconds between two lines [s]")
+    parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario or model field (repeatable)")
+    parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a field of the planner (repeatable)")
+    args = parser.parse_args(argv)
+    if not args.every > 0:
+        raise SystemExit(f"--every must be > 0 s, got {args.every}")
+    try:
+        params = make_params(args.scenario, **_pairs(args.override, "--override"))
+        planner = planners.make(args.planner, **_pairs(args.option, "--option"))
+        env = RoundaboutParallelEnv.from_params(params)
+    except ValueError as err:
+        raise SystemExit(str(err)) from err
+    except TypeError as err:  # a planner factory that does not take an --option
+        raise SystemExit(f"--option: {err}") from err
+    seed = episode_seed(args.seed, args.episode)
+    planner.reset(planner_seed(seed))
+    observations, _ = env.reset(seed=seed)
+    print("      t road stand exit coll", flush=True)
+    next_line = 0.0
+    while env.agents and env.world.t < args.until - 1e-9:
+        if env.world.t >= next_line - 1e-9:
+            print(traffic_line(env), flush=True)
+            next_line += args.every
+        observations, *_ = env.step(planner.act(observations, env.snapshot()))
+    print(traffic_line(env), flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
