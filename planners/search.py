@@ -712,22 +712,21 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats
     """
     n = ints[T_N_CHILDREN, x]
     kids = children[x, :n]
+    k = ints[T_LEVEL, x] % slots.shape[0]
+    best = -1
     if prefer_default:
-        slot = slots[ints[T_LEVEL, x] % slots.shape[0]]
-        own = reference_action(default[ints[T_BASE, x], slot])
+        own = reference_action(default[ints[T_BASE, x], slots[k]])
         for c in kids:
             if ints[T_ACTION, c] == own and (ints[T_FLAGS, c] & HARD) == 0:
-                value_node(c, ints, reward, parts, sf, si, st, default, seg, merge_theta,
-                           diverge_theta, conflicts, drivable, fillets, ring_radius, kp_nominal,
-                           sp, horizon, w, levels, slots, wt, cfg, vc)
-                ints[T_FLAGS, c] |= FORCED
-                return c
-    risks = held_risks(ints[T_BASE, x], ints[T_LEVEL, x] % slots.shape[0], ints[T_ACTION, kids],
-                       (ints[T_FLAGS, kids] & HARD) != 0, floats[T_RISK, kids], path_actions,
-                       sf, si, st, default, seg, merge_theta, diverge_theta, conflicts,
-                       drivable, fillets, ring_radius, kp_nominal, sp, horizon, levels, slots,
-                       int(cfg[C_FALLBACK_STEPS]))
-    best = children[x, least_risky(risks)]
+                best = c
+                break
+    if best < 0:
+        risks = held_risks(ints[T_BASE, x], k, ints[T_ACTION, kids],
+                           (ints[T_FLAGS, kids] & HARD) != 0, floats[T_RISK, kids],
+                           path_actions, sf, si, st, default, seg, merge_theta, diverge_theta,
+                           conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon,
+                           levels, slots, int(cfg[C_FALLBACK_STEPS]))
+        best = children[x, least_risky(risks)]
     value_node(best, ints, reward, parts, sf, si, st, default, seg, merge_theta, diverge_theta,
                conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon, w, levels,
                slots, wt, cfg, vc)

@@ -8,7 +8,7 @@ from typing import Any
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """``--override KEY=VALUE``: the key and the value, read as JSON when it parses.
+    """``--override KEY=VALUE`` (or ``--option``): the key and the value, JSON when it parses.
 
     ``d_min=3`` gives ``("d_min", 3)``, ``noise_model=none`` gives ``("noise_model", "none")``.
 
@@ -17,7 +17,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     """
     key, sep, raw = text.partition("=")
     if not sep or not key:
-        raise argparse.ArgumentTypeError(f"--override expects KEY=VALUE, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
     try:
         return key, json.loads(raw)
     except json.JSONDecodeError:

@@ -18,13 +18,12 @@ how many have exited and collided so far.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from typing import Any
 
 import numpy as np
 
 import planners
+from roundabout_bench.cli import parse_override
 from roundabout_env.env import RoundaboutParallelEnv
 from roundabout_env.episode import episode_seed
 from roundabout_env.scenarios import PRESETS, make_params
@@ -33,20 +32,6 @@ from roundabout_env.streams import planner_seed
 
 STANDING = 0.1
 """Speed below which a vehicle counts as standing [m/s]."""
-
-
-def _pairs(items: list[str], flag: str) -> dict[str, Any]:
-    """``KEY=VALUE`` strings as a dict, each value read as JSON if it parses, else a string."""
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"{flag} {item!r}: expected KEY=VALUE")
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
 
 
 def traffic_line(env: RoundaboutParallelEnv) -> str:
@@ -71,16 +56,17 @@ def main(argv: list[str] | None = None) -> None:
                         help="stop at this simulated time [s] (default: the episode's end)")
     parser.add_argument("--every", type=float, default=10.0,
                         help="simulated seconds between two lines [s]")
-    parser.add_argument("--override", action="append", default=[], metavar="KEY=VALUE",
-                        help="a scenario or model field (repeatable)")
-    parser.add_argument("--option", action="append", default=[], metavar="KEY=VALUE",
-                        help="a field of the planner (repeatable)")
+    parser.add_argument("--override", type=parse_override, action="append", default=[],
+                        metavar="KEY=VALUE",
+                        help="a scenario or model field (JSON value), repeatable")
+    parser.add_argument("--option", type=parse_override, action="append", default=[],
+                        metavar="KEY=VALUE", help="a field of the planner (JSON value), repeatable")
     args = parser.parse_args(argv)
     if not args.every > 0:
         raise SystemExit(f"--every must be > 0 s, got {args.every}")
     try:
-        params = make_params(args.scenario, **_pairs(args.override, "--override"))
-        planner = planners.make(args.planner, **_pairs(args.option, "--option"))
+        params = make_params(args.scenario, **dict(args.override))
+        planner = planners.make(args.planner, **dict(args.option))
         env = RoundaboutParallelEnv.from_params(params)
     except ValueError as err:
         raise SystemExit(str(err)) from err

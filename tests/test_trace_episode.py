@@ -17,10 +17,15 @@ def test_prints_the_traffic_every_interval(capsys):
 
 @pytest.mark.parametrize("argv, message", [
     (["--option", "foo=1"], "--option: "),
-    (["--override", "flow"], "--override 'flow': expected KEY=VALUE"),
     (["--every", "0"], "--every must be > 0"),
     (["--scenario", "hdv_only"], "has no CAV"),
 ])
 def test_bad_arguments_are_refused_by_name(argv, message):
     with pytest.raises(SystemExit, match=message):
         main(argv)
+
+
+def test_a_pair_without_a_value_is_refused_naming_the_flag(capsys):
+    with pytest.raises(SystemExit):
+        main(["--override", "flow"])
+    assert "argument --override: expected KEY=VALUE, got 'flow'" in capsys.readouterr().err
