@@ -134,7 +134,7 @@ def _check_arm(x: int, k: int, a: int, flags: np.ndarray, stats: np.ndarray, sf:
     _step(x, actions, slots, sf, si, st, default, seg, merge_theta, diverge_theta, conflicts,
           drivable, fillets, ring_radius, kp, levels, f, i)
     slot = slots[k]
-    forced_entry = passes_refused_gap(refused[x, slot], f, i, seg, slot, -levels[0])
+    forced_entry = passes_refused_gap(refused[x, slot], f, i, seg, slot, -levels[0], kp[P_DT])
     safe, risk = assessed_risk(slot, f, i, st[x] + kp[P_DT], seg, merge_theta, diverge_theta,
                                conflicts, drivable, fillets, ring_radius, kp, sp, horizon,
                                forced_entry)

@@ -35,6 +35,7 @@ from roundabout_env.dynamics import (
     step_buffers,
     step_kernel,
     step_kernel_into,
+    stopping_distance,
 )
 from roundabout_env.geometry import EXIT_ARC, RING
 from roundabout_env.hdv import gap_accepted, yield_distance
@@ -116,16 +117,20 @@ def commits_to_refused_gap(refused: int, ins: np.ndarray, slot: int) -> bool:
 
 @njit(cache=True)
 def passes_refused_gap(refused: int, fs: np.ndarray, ins: np.ndarray, seg: np.ndarray,
-                       slot: int, brake: float) -> bool:
+                       slot: int, brake: float, dt: float) -> bool:
     """Whether a step took the CAV in ``slot`` past a yield point whose gap was refused.
 
     The search's yield rule. ``refused`` is :func:`yield_refusals`'s entry of the CAV at the
     step's start (1: the gap at its next yield point was refused); ``fs``, ``ins`` are the
     state after the step. The rule is broken when the gap was refused and the CAV is now
     committed to that yield point (:func:`commits_to_refused_gap`), or can no longer stop
-    short of it braking at ``brake`` (the action set's hardest braking [m/s^2]; its centre
-    would reach the point, ``v^2 / (2 brake) >= d``): past that point of no return it
-    crosses the line a step or more later, against a gap it had been refused.
+    short of it braking at ``brake`` (the action set's hardest braking [m/s^2]): past that
+    point of no return it crosses the line a step or more later, against a gap it had been
+    refused. The stopping distance is the world's (``dynamics.stopping_distance``: its step
+    moves a car ``v dt`` at the speed it had at the step's start, then brakes it), about
+    ``v^2 / (2 brake) + v dt / 2``; until 2026-12-24 it was the continuous ``v^2 / (2
+    brake)``, short by ``v dt / 2`` (0.4 m at 4 m/s), so a CAV could pass the point of no
+    return without the rule seeing it.
 
     Args:
         refused: 1 if the CAV's gap was refused at the step's start, else 0.
@@ -134,14 +139,14 @@ def passes_refused_gap(refused: int, fs: np.ndarray, ins: np.ndarray, seg: np.nd
         seg: segment table.
         slot: the CAV's vehicle slot.
         brake: hardest braking of the action set, positive [m/s^2].
+        dt: the world's step [s].
     """
     if commits_to_refused_gap(refused, ins, slot):
         return True
     if refused != 1:
         return False
     d = yield_distance(fs, ins, seg, slot)
-    v = fs[F_V, slot]
-    return not math.isnan(d) and v * v >= 2.0 * brake * d
+    return not math.isnan(d) and stopping_distance(fs[F_V, slot], brake, dt) >= d
 
 
 @njit(cache=True)

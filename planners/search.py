@@ -411,7 +411,7 @@ def expand(x: int, path_actions: np.ndarray, ints: np.ndarray, floats: np.ndarra
             judged = slot
             parts[c, k, 0] = pair_ratio(slot, idx, own_out)
             parts[c, k, 1] = own_c2b
-        forced_entry = passes_refused_gap(refused[base, slot], f, i, seg, slot, -levels[0])
+        forced_entry = passes_refused_gap(refused[base, slot], f, i, seg, slot, -levels[0], dt)
         safe, risk = agent_verdict(parts[c, k, 0], parts[c, k, 1], sp, i[I_STATUS, slot],
                                    forced_entry)
         hard = hard_step(forced_entry, i[I_STATUS, slot])

@@ -51,6 +51,7 @@ from roundabout_env.kernel_params import (
     P_BRAKE_MAX,
     P_DT,
     P_IDM_B,
+    P_IDM_S0,
     P_LANE_W,
     P_LC_FRONT,
     P_LC_REAR,
@@ -378,23 +379,54 @@ def on_carriageway(e: float, lane: int, lane_width: float) -> bool:
     return -half - lane_width <= e <= half
 
 
+@njit(cache=True, inline="always")
+def stopping_distance(v: float, brake: float, dt: float) -> float:
+    """Distance a car braking at ``brake`` [m/s^2] from ``v`` [m/s] covers until it stands [m].
+
+    Along a straight lane, in the world's step: each step moves a car ``v dt`` at the speed
+    it had at the step's start and then brakes it by ``brake dt`` (not below 0), so the
+    ``n = ceil(v / (brake dt))`` steps cover ``dt (n v - brake dt n (n - 1) / 2)``:
+    ``v^2 / (2 brake) + v dt / 2``, plus up to ``brake dt^2 / 8`` where ``v / (brake dt)``
+    is not a whole number.
+    """
+    n = math.ceil(v / (brake * dt))
+    return dt * (n * v - brake * dt * n * (n - 1) / 2.0)
+
+
 @njit(cache=True)
 def spawn_waiting(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, kp: np.ndarray,
                   t: float) -> None:
-    """Put waiting vehicles whose time has come on their entry lane, if its start is free."""
+    """Put waiting vehicles whose time has come on their entry lane, if its start is free.
+
+    The start is free if no vehicle on the lane is within ``start_spacing`` of it (centre
+    to centre). A vehicle arrives at its drawn speed or, behind a slower queue, at the
+    highest speed from which it stops ``min_gap`` behind the nearest vehicle ahead on the
+    lane when both brake at the comfortable ``idm_decel`` (``v^2 <= v_lead^2 + 2 b (gap -
+    s0)``): a driver coming up to the tail of a queue has slowed before it reaches it.
+    """
     for v in range(fs.shape[1]):
         if ins[I_STATUS, v] != WAITING or fs[F_SPAWN_TIME, v] > t + 1e-9:
             continue
         sid = vehicle_seg(ins, v)
         free = True
+        gap = np.inf
+        v_lead = 0.0
         for j in range(fs.shape[1]):
-            if ins[I_STATUS, j] == ACTIVE and vehicle_seg(ins, j) == sid and \
-                    abs(fs[F_S, j] - fs[F_S, v]) < kp[P_SPAWN_GAP]:
+            if ins[I_STATUS, j] != ACTIVE or vehicle_seg(ins, j) != sid:
+                continue
+            ahead = fs[F_S, j] - fs[F_S, v]
+            if abs(ahead) < kp[P_SPAWN_GAP]:
                 free = False
                 break
+            if ahead > 0.0 and ahead - kp[P_LEN] < gap:
+                gap = ahead - kp[P_LEN]
+                v_lead = fs[F_V, j]
         if free:
             ins[I_STATUS, v] = ACTIVE
             fs[F_SPAWN_TIME, v] = t
+            if gap < np.inf:
+                fs[F_V, v] = min(fs[F_V, v], math.sqrt(
+                    v_lead * v_lead + 2.0 * kp[P_IDM_B] * max(gap - kp[P_IDM_S0], 0.0)))
             update_pose(fs, ins, seg, v)
 
 

@@ -57,6 +57,7 @@ from roundabout_env.geometry import (
     arc_conflict_rows,
     mod_positive,
     seg_of,
+    wrap_pi,
 )
 from roundabout_env.kernel_params import (
     P_BRAKE_MAX,
@@ -98,6 +99,8 @@ from roundabout_env.state import (
     F_COMMIT_AGE,
     F_CRIT_GAP,
     F_HEADWAY,
+    F_PHI,
+    F_PSI,
     F_REACTION,
     F_RING_EXIT_S,
     F_S,
@@ -120,7 +123,8 @@ from roundabout_env.state import (
 FAR = 1.0e6  # gap used when nothing is ahead [m]
 LC_WINDOW_MIN = 12.0  # closest distance to the exit at which a planned lane change starts [m]
 LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
-DIVERGE_OVERLAP = 6.5  # beyond a diverge point the exit arc still overlaps the ring lane [m]
+DIVERGE_OVERLAP = 6.5  # exit arcs overlap the lane this far past a diverge point; ring cars
+# up to it plus a length (centre) past it are in the way of a car leaving there [m]
 STOP_MARGIN = 0.5  # room a yielding driver keeps to the vehicle it stops for [m]
 
 
@@ -418,6 +422,44 @@ def keeps_priority(fs: np.ndarray, ins: np.ndarray, conflicts: np.ndarray, kp: n
     return d_major - d_minor - kp[P_LEN] - STOP_MARGIN < need
 
 
+@njit(cache=True, inline="always")
+def reach_beyond_half_width(phi: float, kp: np.ndarray) -> float:
+    """How much further than half its width a car's body reaches across its lane [m].
+
+    A rectangle at heading ``phi`` [rad] to its lane's tangent reaches ``0.5 (width
+    |cos phi| + length |sin phi|)`` from its centre across the lane; this is that less half
+    the width: 0 for a car along its lane, 0.43 m for the default 4.5 m x 1.8 m car at
+    0.2 rad (mid lane change).
+    """
+    return 0.5 * (kp[P_WID] * (abs(math.cos(phi)) - 1.0) + kp[P_LEN] * abs(math.sin(phi)))
+
+
+@njit(cache=True, inline="always")
+def heading_to_ring(fs: np.ndarray, v: int) -> float:
+    """Heading of vehicle ``v`` relative to the ring's direction of travel where it is [rad]."""
+    return wrap_pi(fs[F_PSI, v] - math.atan2(fs[F_Y, v], fs[F_X, v]) - 0.5 * math.pi)
+
+
+@njit(cache=True, inline="always")
+def ring_arc_position(fs: np.ndarray, radius: float, v: int) -> float:
+    """Arc length on a ring lane of radius ``radius`` [m] abreast of vehicle ``v`` [m]."""
+    return mod_positive(math.atan2(fs[F_Y, v], fs[F_X, v]), TWO_PI) * radius
+
+
+@njit(cache=True, inline="always")
+def reaches_into_ring_lane(fs: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray, v: int,
+                           lane: int) -> bool:
+    """Whether the body of vehicle ``v`` (off the ring, on an exit arc) reaches into ``lane``.
+
+    The test for a car of the other ring lane in :func:`driver_model`: its centre within
+    ``width + 0.3`` m of the lane's centre line, widened by how far its rectangle reaches
+    across the ring at its heading to it (:func:`reach_beyond_half_width`).
+    """
+    r = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
+    return abs(r - ring_radius[lane]) < kp[P_WID] + 0.3 + \
+        reach_beyond_half_width(heading_to_ring(fs, v), kp)
+
+
 @njit(cache=True)
 def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta: np.ndarray,
                  conflicts: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
@@ -442,16 +484,17 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
         if pieces[v, p, PC_SEG] < 2:
             ring_lane = int(pieces[v, p, PC_SEG])
     r_v = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
-    reach = kp[P_WID] + 0.3
+    reach = kp[P_WID] + 0.3  # centre to lane centre (or to v's centre) of an overlapping car
+    reach_v = reach_beyond_half_width(fs[F_PHI, v], kp)
     own = pieces[v]  # one view, not one per vehicle ahead
-    # Just off the ring on an exit arc, a car still overlaps the lane it left: ring cars
-    # ahead on it within DIVERGE_OVERLAP of the diverge point are leaders too.
+    # Off the ring on an exit arc, a car whose body still reaches into the lane it left
+    # treats ring cars ahead on that lane as leaders.
     left_lane = -1
     left_s = 0.0
-    if ins[I_STAGE, v] == EXIT_ARC and fs[F_S, v] < DIVERGE_OVERLAP:
+    if ins[I_STAGE, v] == EXIT_ARC and reaches_into_ring_lane(fs, ring_radius, kp, v,
+                                                              ins[I_LANE, v]):
         left_lane = ins[I_LANE, v]
-        left_s = diverge_theta[ins[I_ARM_OUT, v], left_lane] * ring_radius[left_lane] + \
-            fs[F_S, v]
+        left_s = ring_arc_position(fs, ring_radius[left_lane], v)
     for j in range(n_v):
         if j == v or ins[I_STATUS, j] != ACTIVE:
             continue
@@ -461,17 +504,18 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
         s_j = fs[F_S, j]
         if stage_j == RING and ring_lane >= 0 and sj != ring_lane:
             r_j = math.sqrt(fs[F_X, j] ** 2 + fs[F_Y, j] ** 2)
-            if abs(r_j - ring_radius[ring_lane]) < reach or \
-                    (ins[I_STAGE, v] == RING and abs(r_j - r_v) < reach):
+            reach_j = reach + reach_beyond_half_width(fs[F_PHI, j], kp)
+            if abs(r_j - ring_radius[ring_lane]) < reach_j or \
+                    (ins[I_STAGE, v] == RING and abs(r_j - r_v) < reach_j + reach_v):
                 s_j = s_j / ring_radius[sj] * ring_radius[ring_lane]
                 sj = ring_lane
-        elif stage_j == EXIT_ARC and s_j < DIVERGE_OVERLAP and ring_lane >= 0:
-            # Just off the ring: its footprint still overlaps the lane it leaves.
-            lane_j = ins[I_LANE, j]
-            s_j = mod_positive(diverge_theta[ins[I_ARM_OUT, j], lane_j] * ring_radius[lane_j]
-                               + s_j, TWO_PI * ring_radius[lane_j])
-            sj = lane_j
-        d = path_distance(own, npieces[v], sj, s_j, ring_radius, DIVERGE_OVERLAP)
+        elif stage_j == EXIT_ARC and ring_lane >= 0 and \
+                reaches_into_ring_lane(fs, ring_radius, kp, j, ins[I_LANE, j]):
+            # Off the ring, its body still reaches into the lane it left: where it is
+            # along that lane.
+            sj = ins[I_LANE, j]
+            s_j = ring_arc_position(fs, ring_radius[sj], j)
+        d = path_distance(own, npieces[v], sj, s_j, ring_radius, DIVERGE_OVERLAP + length)
         if stage_j == RING and sj == left_lane:
             d = mod_positive(s_j - left_s, TWO_PI * ring_radius[sj])
             if d > DIVERGE_OVERLAP + length:

@@ -9,6 +9,7 @@ from conftest import place
 
 from roundabout_env.dynamics import (
     Controls,
+    spawn_waiting,
     step,
     step_buffers,
     step_kernel_into,
@@ -23,12 +24,14 @@ from roundabout_env.geometry import (
 )
 from roundabout_env.scenarios import initial_state, make_params
 from roundabout_env.state import (
+    ACTIVE,
     COLLIDED,
     EXITED,
     F_E,
     F_EXIT_TIME,
     F_PHI,
     F_S,
+    F_SPAWN_TIME,
     F_V,
     F_X,
     F_Y,
@@ -39,6 +42,7 @@ from roundabout_env.state import (
     I_STAGE,
     I_STATUS,
     OFFROAD,
+    WAITING,
     WorldState,
 )
 
@@ -218,3 +222,26 @@ def test_reused_step_buffers_give_the_same_steps():
         st = nxt
     assert changes > 0
     assert np.any(st.i[I_STATUS] == EXITED)
+
+
+@pytest.mark.parametrize(("lead_s", "lead_speed", "expected"), [
+    (40.0, 0.0, 6.0),  # far ahead: it arrives at its drawn speed
+    (12.0, 0.0, math.sqrt(2 * 2.0 * (12.0 - 4.5 - 2.0))),  # stops 2 m behind at 2 m/s^2
+    (12.0, 3.0, math.sqrt(3.0 ** 2 + 2 * 2.0 * (12.0 - 4.5 - 2.0))),
+    (9.0, 0.0, None),  # within start_spacing: it waits
+])
+def test_an_arrival_behind_a_queue_comes_no_faster_than_it_can_stop(params, lead_s, lead_speed,
+                                                                    expected):
+    st = WorldState.empty(2)
+    place(st, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=2, lane=1, s=lead_s,
+          speed=lead_speed, is_cav=False)
+    place(st, 1, params, stage=ENTRY_LINE, arm_in=0, arm_out=2, lane=1, s=0.0, speed=6.0,
+          is_cav=True, agent=0)
+    st.i[I_STATUS, 1] = WAITING
+    st.f[F_SPAWN_TIME, 1] = 1.0
+    spawn_waiting(st.f, st.i, params.geometry.seg, params.kernel, 1.0)
+    if expected is None:
+        assert st.i[I_STATUS, 1] == WAITING
+    else:
+        assert st.i[I_STATUS, 1] == ACTIVE
+        assert st.f[F_V, 1] == pytest.approx(expected)

@@ -135,18 +135,38 @@ def test_yields_to_a_fast_circulating_vehicle(single, mode):
 
 
 def test_the_yield_rule_holds_past_the_point_of_no_return(single):
-    """Hand-computed: 5 m before the line the action set's 3 m/s^2 stop it from below
-    sqrt(2 * 3 * 5) = 5.48 m/s; a refused gap and that speed or more break the rule."""
+    """Hand-computed: the world's step moves a car ``v dt`` before it brakes, so at the
+    action set's 3 m/s^2 it stops in about ``v^2 / 6 + v 0.2 / 2``: 5 m before the line it
+    can stop from below 5.19 m/s. A refused gap and that speed or more break the rule."""
     geo = single.geometry
+    dt = single.dynamics.dt
+    assert dt == 0.2
     st = yield_scene(single, to_yield=5.0, speed=5.0)
-    assert not passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0)  # 4.17 m to stop
-    st.f[F_V, 0] = 5.5
-    assert passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0)  # 5.04 m to stop
-    assert not passes_refused_gap(0, st.f, st.i, geo.seg, 0, 3.0)  # the gap was accepted
-    assert not passes_refused_gap(1, st.f, st.i, geo.seg, 1, 3.0)  # outer ring: no yield point
+    assert not passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0, dt)  # 4.17 + 0.50 m
+    st.f[F_V, 0] = 5.3  # 4.68 m by v^2 / 6 alone, the rule before 2026-12-24
+    assert passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0, dt)  # 4.68 + 0.53 m
+    assert not passes_refused_gap(0, st.f, st.i, geo.seg, 0, 3.0, dt)  # the gap was accepted
+    assert not passes_refused_gap(1, st.f, st.i, geo.seg, 1, 3.0, dt)  # outer ring: no yield
     st.f[F_V, 0] = 0.0
     st.i[I_COMMITTED, 0] = 1
-    assert passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0)  # committed to the refused gap
+    assert passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0, dt)  # committed to the refused gap
+
+
+@pytest.mark.parametrize("speed", np.arange(4.0, 5.8, 0.05))
+def test_the_point_of_no_return_is_where_the_world_can_no_longer_stop(single, speed):
+    """5 m before the line, the rule holds a CAV at ``speed`` past its point of no return
+    exactly when braking at 3 m/s^2 in the world no longer stops its centre short of it."""
+    geo = single.geometry
+    line = geo.seg[seg_id(ENTRY_LINE, 0, 1), SEG_LEN]
+    st = yield_scene(single, to_yield=5.0, speed=float(speed))
+    passed = passes_refused_gap(1, st.f, st.i, geo.seg, 0, 3.0, single.dynamics.dt)
+    controls = Controls.idle(st.n)
+    controls.accel[0] = -3.0
+    rng = np.random.default_rng(0)
+    while st.f[F_V, 0] > 0.0 and st.i[I_STAGE, 0] == ENTRY_LINE:
+        st = step(st, controls, single, rng)
+    stopped_short = st.i[I_STAGE, 0] == ENTRY_LINE and st.f[F_S, 0] < line
+    assert passed == (not stopped_short)
 
 
 def test_no_safe_node_passes_a_refused_gap(single):
@@ -171,12 +191,15 @@ def test_no_safe_node_passes_a_refused_gap(single):
         if ints[T_FLAGS, c] & SAFE and tree.refused[base, 0] == 1 and \
                 tree.si[base][I_STATUS, 0] == ACTIVE:
             assert tree.si[c][I_COMMITTED, 0] == 0 and tree.si[c][I_STAGE, 0] == ENTRY_LINE
-            assert tree.sf[c][F_V, 0] ** 2 < 2.0 * brake * (line - tree.sf[c][F_S, 0])
+            v = tree.sf[c][F_V, 0]
+            assert v ** 2 / (2.0 * brake) + 0.5 * v * single.dynamics.dt < \
+                line - tree.sf[c][F_S, 0]
             checked += 1
         if tree.si[base][I_STATUS, 0] == ACTIVE and ints[T_GIVEN_UP, parent] & 1 == 0:
             # HARD marks exactly the validated steps that pass a refused gap (or crash).
             passes = passes_refused_gap(tree.refused[base, 0], tree.sf[c], tree.si[c], geo.seg,
-                                        0, brake) or tree.si[c][I_STATUS, 0] == COLLIDED
+                                        0, brake, single.dynamics.dt) or \
+                tree.si[c][I_STATUS, 0] == COLLIDED
             assert bool(ints[T_FLAGS, c] & HARD) == passes
             hard += passes
     pruned_accel = [c for c in range(1, tree.n_nodes) if ints[T_PARENT, c] == 0
