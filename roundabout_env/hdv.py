@@ -126,6 +126,7 @@ LC_WINDOW_MAX = 60.0  # farthest distance to the exit at which it starts [m]
 DIVERGE_OVERLAP = 6.5  # exit arcs overlap the lane this far past a diverge point; ring cars
 # up to it plus a length (centre) past it are in the way of a car leaving there [m]
 STOP_MARGIN = 0.5  # room a yielding driver keeps to the vehicle it stops for [m]
+OVERLAP_MARGIN = 0.3  # side clearance below which a car of the other lane is in this one [m]
 
 
 @njit(cache=True, inline="always")
@@ -452,11 +453,11 @@ def reaches_into_ring_lane(fs: np.ndarray, ring_radius: np.ndarray, kp: np.ndarr
     """Whether the body of vehicle ``v`` (off the ring, on an exit arc) reaches into ``lane``.
 
     The test for a car of the other ring lane in :func:`driver_model`: its centre within
-    ``width + 0.3`` m of the lane's centre line, widened by how far its rectangle reaches
+    ``width + OVERLAP_MARGIN`` of the lane's centre line, widened by how far its rectangle reaches
     across the ring at its heading to it (:func:`reach_beyond_half_width`).
     """
     r = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
-    return abs(r - ring_radius[lane]) < kp[P_WID] + 0.3 + \
+    return abs(r - ring_radius[lane]) < kp[P_WID] + OVERLAP_MARGIN + \
         reach_beyond_half_width(heading_to_ring(fs, v), kp)
 
 
@@ -484,7 +485,7 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
         if pieces[v, p, PC_SEG] < 2:
             ring_lane = int(pieces[v, p, PC_SEG])
     r_v = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
-    reach = kp[P_WID] + 0.3  # centre to lane centre (or to v's centre) of an overlapping car
+    reach = kp[P_WID] + OVERLAP_MARGIN  # centre to lane centre (or v's) of an overlapping car
     reach_v = reach_beyond_half_width(fs[F_PHI, v], kp)
     own = pieces[v]  # one view, not one per vehicle ahead
     # Off the ring on an exit arc, a car whose body still reaches into the lane it left
