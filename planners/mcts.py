@@ -223,6 +223,14 @@ class MctsPlanner:
         self.config = replace(base, **overrides)
         self.name = name
         self.last_stats: dict[str, float] = {}
+        """Statistics of the last decision: ``wall_time_s`` [s], ``iterations``, ``nodes``,
+        ``expanded``, ``pruned_share``, ``depth_reached`` (look-ahead steps),
+        ``backed_up_iterations``, ``forced_agents`` (agents with no safe action, given their
+        least risky one) and ``agents`` (live agents decided); the benchmark sums the last two
+        into ``forced_share``."""
+        self.last_safe: dict[str, bool] = {}
+        """Per agent of the last decision: whether its action passed the safety validation
+        (``False``: it had no safe action and was given its least risky one)."""
         self._rng = np.random.default_rng(0)
         self._belief_rng = np.random.default_rng(np.random.SeedSequence(0).spawn(1)[0])
         self._belief: DriverBelief | None = None
@@ -246,6 +254,7 @@ class MctsPlanner:
         self._stood = {}
         self._last_t = -math.inf
         self.last_stats = {}
+        self.last_safe = {}
 
     def _view(self, params: Params) -> _World:
         if self._world is not None and self._world.params is params:
@@ -287,6 +296,7 @@ class MctsPlanner:
         agents = list(snapshot.agents)
         if not agents:
             self.last_stats = {"wall_time_s": time.perf_counter() - start}
+            self.last_safe = {}
             return {}
         view = self._view(snapshot.params)
         state = snapshot.state
@@ -311,6 +321,7 @@ class MctsPlanner:
         self._count_standing(agents, slots, state, safe, snapshot.params.dynamics.dt)
         out = {a: self._to_env_action(int(chosen[k]), int(slots[k]), snapshot, view)
                for k, a in enumerate(agents)}
+        self.last_safe = {a: bool(safe[k]) for k, a in enumerate(agents)}
         expanded = totals[1]
         self.last_stats = {
             "wall_time_s": time.perf_counter() - start,
@@ -321,6 +332,7 @@ class MctsPlanner:
             "depth_reached": float(totals[4]),
             "backed_up_iterations": float(totals[5]),
             "forced_agents": float(np.sum(safe == 0)),
+            "agents": float(len(agents)),
         }
         return out
 

@@ -41,8 +41,10 @@ Definitions (CAVs only; rates are fractions):
   entered, pooled over the episodes.
 * ``intervention_share``: share of the agent decisions in which the safety shield replaced
   the planner's action (``planners.shield``; the records' ``decision_counts``,
-  ``interventions`` over ``agents``, pooled over the episodes); ``forced_share``: share in
-  which no action was safe. Empty for a planner without a shield.
+  ``interventions`` over ``agents``, pooled over the episodes; empty for a planner without a
+  shield); ``forced_share``: share in which no action was safe (the shield's candidates, or
+  the MCTS's at the root: ``forced_agents`` of its ``last_stats``; empty for the other
+  planners).
 * ``episodes``: finished episodes; ``errors``: error records (not in any other column).
 * ``paper_*``: the paper's published values (``roundabout_bench.paper``), empty where it
   has none.
@@ -139,13 +141,19 @@ def _efficiency(metrics: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _shield_shares(records: list[dict[str, Any]]) -> dict[str, float | None]:
-    """``intervention_share`` and ``forced_share`` (module docstring; ``None`` without any)."""
+    """``intervention_share`` and ``forced_share`` (module docstring).
+
+    Each is ``None`` unless the planner reported its count (``interventions``: a shield;
+    ``forced_agents``: a shield or the MCTS) beside the ``agents`` decided.
+    """
     counts = [r["decision_counts"] for r in records if "agents" in r.get("decision_counts", {})]
     agents = sum(c["agents"] for c in counts)
-    if not agents:
-        return {"intervention_share": None, "forced_share": None}
-    return {"intervention_share": sum(c["interventions"] for c in counts) / agents,
-            "forced_share": sum(c["forced_agents"] for c in counts) / agents}
+    shares: dict[str, float | None] = {}
+    for share, key in (("intervention_share", "interventions"),
+                       ("forced_share", "forced_agents")):
+        have = agents and any(key in c for c in counts)
+        shares[share] = sum(c.get(key, 0.0) for c in counts) / agents if have else None
+    return shares
 
 
 def summary_row(cell: Cell, recs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -274,7 +282,7 @@ def _stress_table(rows: list[dict[str, Any]]) -> list[str]:
     head = ("| planner | experiment | variant | collision % [95% CI] | PET < 1 s % | "
             f"min TTC s (median) | TTC < {TTC_THRESHOLD:g} s % of episodes [95% CI] | "
             "CAV delay (travel / free-flow time) | CAV delay s | throughput veh/h | "
-            "vehicles exited % | shield interventions % |")
+            "vehicles exited % | shield interventions % | no safe action % |")
     lines = ["## Safety margins and efficiency", "", head,
              "|" + " --- |" * (head.count("|") - 1)]
     for row in rows:
@@ -284,7 +292,7 @@ def _stress_table(rows: list[dict[str, Any]]) -> list[str]:
             f"{_num(row['min_ttc_median'], 2)} | {_rate(row, 'min_ttc_below_share')} | "
             f"{_num(row['cav_delay_ratio_mean'], 2)} | {_num(row['cav_delay_mean'], 1)} | "
             f"{_num(row['throughput_veh_h'], 0)} | {_pct(row['exited_share'])} | "
-            f"{_pct(row['intervention_share'])} |")
+            f"{_pct(row['intervention_share'])} | {_pct(row['forced_share'])} |")
     lines += ["", "Least CAV time-to-collision as a follower per episode (median over the "
               "episodes; `inf`: no CAV closed in on a leader in at least half of them) and the "
               f"share of episodes where it fell below {TTC_THRESHOLD:g} s; CAV delay: travel "
@@ -293,7 +301,9 @@ def _stress_table(rows: list[dict[str, Any]]) -> list[str]:
               "exited per hour of simulated time; vehicles exited: share of the vehicles "
               "(CAVs and HDVs) that entered; shield interventions: share of the agent "
               "decisions whose action the safety shield replaced (planners with a shield "
-              "only).", ""]
+              "only); no safe action: share of the agent decisions in which none of the "
+              "agent's actions passed the safety validation (the shield's, or the MCTS's at "
+              "its root, where it then takes its least risky action).", ""]
     return lines
 
 

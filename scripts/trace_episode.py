@@ -13,6 +13,16 @@ field as the benchmark's ``--override`` does; ``--option KEY=VALUE`` a field of 
 (``planners.make(name, KEY=VALUE)``). Every ``--every`` seconds of simulated time it prints one
 line: the time [s], the vehicles on the road, how many of them stand (below 0.1 m/s), and
 how many have exited and collided so far.
+
+With ``--stages`` it then prints where the CAVs spent their time, one line per stage of the
+route (entry line, entry arc, ring, exit arc, exit line): the time per CAV that entered [s],
+the share of it standing, their mean speed there [m/s], and, for a planner that reports
+whether each agent's action passed its safety validation (the MCTS's ``last_safe``), the
+share of the CAV decisions there with no safe action. Compare two planners on the same
+episode (README "Near capacity: where the MCTS's CAVs lose time")::
+
+    python scripts/trace_episode.py --planner mcts-d8 --scenario demand --episode 20 \
+        --override flow=720 --stages
 """
 
 from __future__ import annotations
@@ -24,14 +34,60 @@ import numpy as np
 
 import planners
 from roundabout_bench.cli import parse_override
-from roundabout_env.env import RoundaboutParallelEnv
+from roundabout_env.env import RoundaboutParallelEnv, Snapshot
 from roundabout_env.episode import episode_seed
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_ARC, EXIT_LINE, RING
 from roundabout_env.scenarios import PRESETS, make_params
-from roundabout_env.state import ACTIVE, COLLIDED, EXITED, F_V, I_STATUS
+from roundabout_env.state import ACTIVE, COLLIDED, EXITED, F_V, I_IS_CAV, I_STAGE, I_STATUS
 from roundabout_env.streams import planner_seed
 
 STANDING = 0.1
 """Speed below which a vehicle counts as standing [m/s]."""
+STAGES = ((ENTRY_LINE, "entry line"), (ENTRY_ARC, "entry arc"), (RING, "ring"),
+          (EXIT_ARC, "exit arc"), (EXIT_LINE, "exit line"))
+"""The stages of a route, in order, with their names in the ``--stages`` table."""
+
+
+class StageTally:
+    """Where the CAVs spend their time: per stage, CAV steps, standing, speed, unsafe decisions.
+
+    Rows of :attr:`sums` ``[5, N_STAGES]``: CAV-steps, standing CAV-steps, sum of the speeds
+    [m/s], decisions with a known safety verdict, decisions without a safe action.
+    """
+
+    def __init__(self) -> None:
+        self.sums = np.zeros((5, len(STAGES)))
+        self.cavs: set[int] = set()
+
+    def add(self, snapshot: Snapshot, safe: dict[str, bool] | None) -> None:
+        """Count the step that starts from ``snapshot``.
+
+        ``safe``: the planner's verdict per agent for that step (``None``: not reported).
+        """
+        w = snapshot.state
+        stage_row = {stage: k for k, (stage, _) in enumerate(STAGES)}
+        for agent in snapshot.agents:
+            slot = snapshot.slot(agent)
+            if w.i[I_STATUS, slot] != ACTIVE or w.i[I_IS_CAV, slot] != 1:
+                continue
+            self.cavs.add(slot)
+            k = stage_row[int(w.i[I_STAGE, slot])]
+            v = float(w.f[F_V, slot])
+            self.sums[:3, k] += (1.0, float(v < STANDING), v)
+            if safe is not None and agent in safe:
+                self.sums[3:, k] += (1.0, float(not safe[agent]))
+
+    def lines(self, dt: float) -> list[str]:
+        """The table: per stage, time per CAV [s], standing %, speed [m/s], no safe action %."""
+        out = ["stage       s/CAV stand%  m/s nosafe%"]
+        n = max(len(self.cavs), 1)
+        for k, (_, name) in enumerate(STAGES):
+            steps, standing, speed, judged, unsafe = self.sums[:, k]
+            share = f"{100.0 * unsafe / judged:7.1f}" if judged else "    n/a"
+            out.append(f"{name:<10} {steps * dt / n:6.1f} "
+                       f"{100.0 * standing / max(steps, 1.0):6.1f} "
+                       f"{speed / max(steps, 1.0):4.2f} {share}")
+        return out
 
 
 def traffic_line(env: RoundaboutParallelEnv) -> str:
@@ -61,6 +117,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="a scenario or model field (JSON value), repeatable")
     parser.add_argument("--option", type=parse_override, action="append", default=[],
                         metavar="KEY=VALUE", help="a field of the planner (JSON value), repeatable")
+    parser.add_argument("--stages", action="store_true",
+                        help="then print where the CAVs spent their time (module docstring)")
     args = parser.parse_args(argv)
     if not args.every > 0:
         raise SystemExit(f"--every must be > 0 s, got {args.every}")
@@ -77,12 +135,19 @@ def main(argv: list[str] | None = None) -> None:
     observations, _ = env.reset(seed=seed)
     print("      t road stand exit coll", flush=True)
     next_line = 0.0
+    tally = StageTally()
     while env.agents and env.world.t < args.until - 1e-9:
         if env.world.t >= next_line - 1e-9:
             print(traffic_line(env), flush=True)
             next_line += args.every
-        observations, *_ = env.step(planner.act(observations, env.snapshot()))
+        snapshot = env.snapshot()
+        actions = planner.act(observations, snapshot)
+        if args.stages:
+            tally.add(snapshot, getattr(planner, "last_safe", None))
+        observations, *_ = env.step(actions)
     print(traffic_line(env), flush=True)
+    if args.stages:
+        print("\n".join(tally.lines(params.dynamics.dt)), flush=True)
 
 
 if __name__ == "__main__":

@@ -492,6 +492,25 @@ def test_a_fallback_window_past_the_horizon_ends_a_standoff():
     assert not np.any(freed.i[I_STATUS] == COLLIDED)
 
 
+def test_the_planner_reports_its_agents_without_a_safe_action():
+    """In the standoff above neither CAV has a safe action at the first decision (each is in
+    the other's zone), and ``last_stats`` says so (the benchmark's ``forced_share``); a lone
+    CAV far from anyone has one."""
+    params = make_params("case2", noise_model="none")
+    planner = planners.make("mcts-d8")
+    planner.reset(0)
+    planner.act({}, snapshot_of(standoff(params), params, 2))
+    assert planner.last_stats["agents"] == 2.0
+    assert planner.last_stats["forced_agents"] == 2.0
+    single = make_params("single", noise_model="none")
+    alone = WorldState.empty(1)
+    place(alone, 0, single, stage=RING, arm_in=0, arm_out=2, lane=1, s=5.0, speed=5.0,
+          is_cav=True, agent=0)
+    planner.act({}, snapshot_of(alone, single, 1))
+    assert planner.last_stats["agents"] == 1.0
+    assert planner.last_stats["forced_agents"] == 0.0
+
+
 def test_a_cav_standing_without_a_safe_action_takes_its_default_after_standoff_s():
     """The standoff above with the default fallback window: after standing for
     ``standoff_s`` each CAV takes its default action (the priority rules'), so they drive

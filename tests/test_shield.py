@@ -210,3 +210,9 @@ def test_the_summary_reports_the_intervention_share():
     plain = record(0.0, 0.0)
     plain["decision_counts"] = {}
     assert summary_row(("ppo", "case2", "default"), [plain])["intervention_share"] is None
+    assert summary_row(("ppo", "case2", "default"), [plain])["forced_share"] is None
+    mcts = record(0.0, 40.0)  # the MCTS reports agents with no safe action, no interventions
+    del mcts["decision_counts"]["interventions"]
+    row = summary_row(("mcts-d8", "case2", "default"), [mcts, mcts])
+    assert row["intervention_share"] is None
+    assert row["forced_share"] == pytest.approx(2.0 / 80.0)
