@@ -19,7 +19,7 @@ route (entry line, entry arc, ring, exit arc, exit line): the time per CAV that 
 the share of it standing, their mean speed there [m/s], and, for a planner that reports
 whether each agent's action passed its safety validation (the MCTS's ``last_safe``), the
 share of the CAV decisions there with no safe action. Compare two planners on the same
-episode (README "Near capacity: where the MCTS's CAVs lose time")::
+episode (README "Near capacity on the fixed world: where the MCTS's CAVs lose time")::
 
     python scripts/trace_episode.py --planner mcts-d8 --scenario demand --episode 20 \
         --override flow=720 --stages
@@ -46,6 +46,8 @@ STANDING = 0.1
 STAGES = ((ENTRY_LINE, "entry line"), (ENTRY_ARC, "entry arc"), (RING, "ring"),
           (EXIT_ARC, "exit arc"), (EXIT_LINE, "exit line"))
 """The stages of a route, in order, with their names in the ``--stages`` table."""
+STAGE_ROW = {stage: k for k, (stage, _) in enumerate(STAGES)}
+"""Column of each stage in :attr:`StageTally.sums`."""
 
 
 class StageTally:
@@ -65,13 +67,12 @@ class StageTally:
         ``safe``: the planner's verdict per agent for that step (``None``: not reported).
         """
         w = snapshot.state
-        stage_row = {stage: k for k, (stage, _) in enumerate(STAGES)}
         for agent in snapshot.agents:
             slot = snapshot.slot(agent)
             if w.i[I_STATUS, slot] != ACTIVE or w.i[I_IS_CAV, slot] != 1:
                 continue
             self.cavs.add(slot)
-            k = stage_row[int(w.i[I_STAGE, slot])]
+            k = STAGE_ROW[int(w.i[I_STAGE, slot])]
             v = float(w.f[F_V, slot])
             self.sums[:3, k] += (1.0, float(v < STANDING), v)
             if safe is not None and agent in safe:
