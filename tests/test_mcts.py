@@ -502,6 +502,7 @@ def test_the_planner_reports_its_agents_without_a_safe_action():
     planner.act({}, snapshot_of(standoff(params), params, 2))
     assert planner.last_stats["agents"] == 2.0
     assert planner.last_stats["forced_agents"] == 2.0
+    assert planner.last_safe == {"cav_0": False, "cav_1": False}
     single = make_params("single", noise_model="none")
     alone = WorldState.empty(1)
     place(alone, 0, single, stage=RING, arm_in=0, arm_out=2, lane=1, s=5.0, speed=5.0,
@@ -509,6 +510,7 @@ def test_the_planner_reports_its_agents_without_a_safe_action():
     planner.act({}, snapshot_of(alone, single, 1))
     assert planner.last_stats["agents"] == 1.0
     assert planner.last_stats["forced_agents"] == 0.0
+    assert planner.last_safe == {"cav_0": True}
 
 
 def test_a_cav_standing_without_a_safe_action_takes_its_default_after_standoff_s():

@@ -33,9 +33,10 @@ def test_a_pair_without_a_value_is_refused_naming_the_flag(capsys):
 
 def test_stages_say_where_the_cavs_spent_their_time(capsys):
     """Case 1 starts two of its four CAVs on their entry lines and two on the ring (its
-    arrivals meet circulating vehicles), so over the first second each CAV spends 0.5 s on
-    each, moving; the MCTS reports a safety verdict for every decision (the four far apart,
-    every one safe), `idm` none; a stage without a CAV step has none either."""
+    arrivals meet circulating vehicles), so over the first second each stage has 2 CAV-s of
+    the 4 CAVs, 0.5 s per CAV, none standing; the MCTS reports a safety verdict for every
+    decision (the four far apart, every one safe), `idm` none; a stage without a CAV step has
+    none either."""
     for planner, verdict in (("mcts-d8", "0.0"), ("idm", "n/a")):
         main(["--planner", planner, "--scenario", "case1", "--until", "1.0", "--stages"])
         lines = capsys.readouterr().out.splitlines()
