@@ -151,7 +151,7 @@ def _shield_shares(records: list[dict[str, Any]]) -> dict[str, float | None]:
     shares: dict[str, float | None] = {}
     for share, key in (("intervention_share", "interventions"),
                        ("forced_share", "forced_agents")):
-        have = agents and any(key in c for c in counts)
+        have = agents > 0 and any(key in c for c in counts)
         shares[share] = sum(c.get(key, 0.0) for c in counts) / agents if have else None
     return shares
 

@@ -59,7 +59,8 @@ class StageTally:
 
     def __init__(self) -> None:
         self.sums = np.zeros((5, len(STAGES)))
-        self.cavs: set[int] = set()
+        self.cavs: set[str] = set()
+        """The agents seen on the road so far."""
 
     def add(self, snapshot: Snapshot, safe: dict[str, bool] | None) -> None:
         """Count the step that starts from ``snapshot``.
@@ -71,7 +72,7 @@ class StageTally:
             slot = snapshot.slot(agent)
             if w.i[I_STATUS, slot] != ACTIVE or w.i[I_IS_CAV, slot] != 1:
                 continue
-            self.cavs.add(slot)
+            self.cavs.add(agent)
             k = STAGE_ROW[int(w.i[I_STAGE, slot])]
             v = float(w.f[F_V, slot])
             self.sums[:3, k] += (1.0, float(v < STANDING), v)
