@@ -27,7 +27,8 @@ below the penalty) without leaving the shared reward terms.
 
 Pair risks inside ``Q_safety``: at each rollout step, for every pair of a player with another
 active vehicle, the pair's risk is the instantaneous term of ``Q_cc`` / ``Q_ch`` (``w1
-r_inst`` with the pair's adaptive ``d_safe``, the shared functions of
+r_inst`` with the pair's adaptive ``d_safe``, the parallel-lane one when
+``SafetyConfig.parallel_lane_d_safe`` is set, the shared functions of
 :mod:`roundabout_env.safety.risk` on the exact footprint distance). The temporal term
 ``R_T`` of :func:`roundabout_env.safety.assess` (a nested nominal prediction from each
 state) and the HDV collision probability ``C_ih`` are not evaluated: the rollout itself is
@@ -91,6 +92,8 @@ from roundabout_env.safety.params import S_W1_CC, S_W1_CH, nominal_kernel, safet
 from roundabout_env.safety.risk import (
     c2b_penalty_one,
     instantaneous_risk_one,
+    on_parallel_lanes,
+    parallel_safe_distance_one,
     safe_distance_one,
     shared_zones_one,
     zone_mask_one,
@@ -99,6 +102,7 @@ from roundabout_env.shapes import corners_distance, rect_corners
 from roundabout_env.state import (
     ACTIVE,
     COLLIDED,
+    F_PHI,
     F_PSI,
     F_V,
     F_X,
@@ -218,9 +222,12 @@ def _pair_risks(fs: np.ndarray, ins: np.ndarray, players: np.ndarray, conflicts:
             if masks[j] < 0:
                 masks[j] = zone_mask_one(fs[F_X, j], fs[F_Y, j], conflicts, sp)
             dv = fs[F_V, i] - fs[F_V, j]
-            ds = safe_distance_one(dv, wrap_pi(fs[F_PSI, i] - fs[F_PSI, j]),
-                                   ins[I_LANE, i] - ins[I_LANE, j],
-                                   shared_zones_one(masks[i], masks[j]), sp)
+            if on_parallel_lanes(ins, i, j, sp):
+                ds = parallel_safe_distance_one(fs[F_PHI, i] - fs[F_PHI, j], sp)
+            else:
+                ds = safe_distance_one(dv, wrap_pi(fs[F_PSI, i] - fs[F_PSI, j]),
+                                       ins[I_LANE, i] - ins[I_LANE, j],
+                                       shared_zones_one(masks[i], masks[j]), sp)
             centre = math.hypot(fs[F_X, i] - fs[F_X, j], fs[F_Y, i] - fs[F_Y, j])
             if centre - diag >= FAR_RATIO * ds:
                 d = centre - diag

@@ -425,6 +425,15 @@ class SafetyConfig:
     """Apply the interaction-zone factor ``alpha_z`` (conflict discs and the ring area
     ``Omega_int``); ``False``: ``alpha_z = 1`` (the paper's "Baseline", with the other factors
     off, has ``d_safe = d_min``)."""
+    parallel_lane_d_safe: float = 0.0
+    """``d_safe`` of a pair on parallel lanes: the two vehicles in different lanes of one
+    section (both on the ring, or on one arm's entry line, entry arc, exit arc or exit line),
+    times the heading factor with the headings relative to the lane (``phi``); no speed,
+    lane or zone factor. Applied at each predicted step of ``R_T`` and ``C_ih`` at which the
+    prediction has the pair on parallel lanes. 0 (the default, the paper): every pair gets
+    the ``d_safe`` of Table II, under which two cars abreast in the two ring lanes (a 2.2 m
+    side gap) are always a violation (``docs/design.md``, "Departures from the printed
+    paper") [m]."""
     w1_cc: float = 0.8
     """C2C weight of ``r_inst`` (``= q_th_cc``; see the class docstring) [-]."""
     w2_cc: float = 3.5
@@ -463,8 +472,8 @@ class SafetyConfig:
     def __post_init__(self) -> None:
         positive(self, "d_min", "v_ref", "zone_radius", "q_th_cc", "q_th_ch", "c2b_min",
                  "c2b_safe", "sigma_v")
-        non_negative(self, "kappa_v", "beta_v", "beta_phi", "beta_l", "w1_cc", "w2_cc",
-                     "w1_ch", "w2_ch", "w3_ch", "beta_c2b")
+        non_negative(self, "kappa_v", "beta_v", "beta_phi", "beta_l", "parallel_lane_d_safe",
+                     "w1_cc", "w2_cc", "w1_ch", "w2_ch", "w3_ch", "beta_c2b")
         for name in ("horizon", "ch_samples"):
             value = getattr(self, name)
             require(isinstance(value, int) and not isinstance(value, bool) and value >= 1,

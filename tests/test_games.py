@@ -1,3 +1,4 @@
+import dataclasses
 import itertools
 import math
 
@@ -29,11 +30,14 @@ from roundabout_env.rewards import (
     PAIR_C2H,
     reward_components,
 )
+from roundabout_env.safety.params import safety_vector
 from roundabout_env.safety.risk import (
     c2b_distance,
     c2b_penalty,
     instantaneous_risk,
+    on_parallel_lanes,
     pair_distance,
+    parallel_safe_distance_one,
     safe_distance,
     zone_count,
 )
@@ -67,9 +71,13 @@ def scene(seed: int = 5, steps: int = 12, scenario: str = "case2") -> Snapshot:
 
 def reference_payoffs(snap: Snapshot, slots: np.ndarray, accel: np.ndarray, lc: np.ndarray,
                       base_accel: np.ndarray, base_lc: np.ndarray, horizon: int,
-                      style: np.ndarray) -> np.ndarray:
-    """The payoff of the module docstring, from the public step and reward functions."""
+                      style: np.ndarray, parallel: list | None = None) -> np.ndarray:
+    """The payoff of the module docstring, from the public step and reward functions.
+
+    ``parallel``: if given, one entry is appended per pair given the parallel-lane ``d_safe``.
+    """
     params = apply_overrides(snap.params, {"noise_model": "none"})
+    sp = safety_vector(params)
     w1 = {PAIR_C2C: params.safety.w1_cc, PAIR_C2H: params.safety.w1_ch}
     diag = math.hypot(params.vehicle.length, params.vehicle.width)
     rng = np.random.default_rng(0)
@@ -96,6 +104,10 @@ def reference_payoffs(snap: Snapshot, slots: np.ndarray, accel: np.ndarray, lc: 
                 ds = safe_distance(f[F_V, col[0]], f[F_V, col[1]], f[F_PSI, col[0]],
                                    f[F_PSI, col[1]], i[I_LANE, col[0]].astype(float),
                                    i[I_LANE, col[1]].astype(float), zones, params)
+                if on_parallel_lanes(i, a, b, sp):
+                    ds = np.array([parallel_safe_distance_one(f[F_PHI, a] - f[F_PHI, b], sp)])
+                    if parallel is not None:
+                        parallel.append((a, b))
                 centre = math.hypot(f[F_X, a] - f[F_X, b], f[F_Y, a] - f[F_Y, b])
                 d = np.array([centre - diag]) if centre - diag >= FAR_RATIO * ds[0] else \
                     pair_distance(f[F_X, col[0]], f[F_Y, col[0]], f[F_PSI, col[0]],
@@ -121,8 +133,11 @@ def reference_payoffs(snap: Snapshot, slots: np.ndarray, accel: np.ndarray, lc: 
     return total
 
 
-def test_rollout_kernel_matches_public_step_and_reward_functions():
+@pytest.mark.parametrize("parallel_d_safe", [0.0, 1.0])
+def test_rollout_kernel_matches_public_step_and_reward_functions(parallel_d_safe):
     snap = scene()
+    snap = dataclasses.replace(snap, params=apply_overrides(
+        snap.params, {"parallel_lane_d_safe": parallel_d_safe}))
     slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
     assert slots.size == 4
     rng = np.random.default_rng(1)
@@ -135,9 +150,12 @@ def test_rollout_kernel_matches_public_step_and_reward_functions():
                                                   "normal")])
     ev = PayoffEvaluator(GameConfig())
     got = ev._simulate(snap, slots, accel, lc, base, base_lc, style)
+    parallel = []
     for p in range(6):
-        want = reference_payoffs(snap, slots, accel[p], lc[p], base, base_lc, 10, style)
+        want = reference_payoffs(snap, slots, accel[p], lc[p], base, base_lc, 10, style,
+                                 parallel)
         np.testing.assert_allclose(got[p], want, rtol=1e-10, atol=1e-10)
+    assert (len(parallel) > 0) == (parallel_d_safe > 0)  # the option was exercised
 
 
 def test_collision_is_worse_than_braking():

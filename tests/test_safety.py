@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 import roundabout_env
 from roundabout_env.config import apply_overrides
 from roundabout_env.dynamics import Controls, step
-from roundabout_env.geometry import CF_X, CF_Y, ENTRY_LINE, RING
+from roundabout_env.geometry import CF_X, CF_Y, ENTRY_ARC, ENTRY_LINE, EXIT_ARC, EXIT_LINE, RING
 from roundabout_env.hdv import exit_proximity
 from roundabout_env.safety import (
     FAIL_C2B,
@@ -32,6 +32,8 @@ from roundabout_env.safety import (
     temporal_risk,
     zone_count,
 )
+from roundabout_env.safety.params import S_PAR_D_SAFE, safety_vector
+from roundabout_env.safety.risk import on_parallel_lanes
 from roundabout_env.scenarios import initial_state, make_params
 from roundabout_env.state import (
     EXITED,
@@ -445,6 +447,78 @@ def test_assess_cav_next_to_hdv():
     assert rep.failed[0] == FAIL_CH
     with pytest.raises(KeyError, match="not an active CAV"):
         rep.failures(1)
+
+
+PARALLEL = apply_overrides(P, {"parallel_lane_d_safe": 1.0})
+
+
+def test_on_parallel_lanes_is_the_two_lanes_of_one_section():
+    sp = safety_vector(PARALLEL)
+
+    def parallel(a, b, params=PARALLEL):
+        """``a, b``: (stage, arm_in, arm_out, lane) of two vehicles."""
+        w = WorldState.empty(2)
+        for v, (stage, arm_in, arm_out, lane) in enumerate((a, b)):
+            place(w, v, P, stage=stage, arm_in=arm_in, arm_out=arm_out, lane=lane, s=2.0,
+                  speed=5.0, is_cav=v == 0, agent=0 if v == 0 else -1)
+        return on_parallel_lanes(w.i, 0, 1, safety_vector(params))
+
+    assert parallel((RING, 0, 2, 0), (RING, 1, 3, 1))  # any two on the two ring lanes
+    assert not parallel((RING, 0, 2, 0), (RING, 1, 3, 1), P)  # the option off
+    assert not parallel((RING, 0, 2, 1), (RING, 1, 3, 1))  # one lane
+    for stage in (ENTRY_LINE, ENTRY_ARC):
+        assert parallel((stage, 0, 2, 0), (stage, 0, 3, 1))
+        assert not parallel((stage, 0, 2, 0), (stage, 1, 2, 1))  # two arms
+    for stage in (EXIT_ARC, EXIT_LINE):
+        assert parallel((stage, 0, 2, 0), (stage, 1, 2, 1))
+        assert not parallel((stage, 0, 2, 0), (stage, 0, 3, 1))
+    assert not parallel((ENTRY_ARC, 0, 2, 1), (RING, 1, 3, 0))  # a merge, not a section
+    assert sp[S_PAR_D_SAFE] == 1.0
+
+
+def test_assess_cav_next_to_hdv_on_parallel_lanes():
+    # test_assess_cav_next_to_hdv with the option: d_safe 1 m for the 2.2 m side gap.
+    rep = assess(scene((0, FREE, 6.0, True, 0.0), (1, FREE, 6.0, False, 0.0)), PARALLEL)
+    assert rep.d[0] == pytest.approx(R_OUT - R_IN - W)
+    assert rep.d_safe[0] == pytest.approx(1.0)
+    assert rep.r_inst[0] == pytest.approx(math.exp((1.0 - 2.2) / 1.0))
+    assert rep.r_temp[0] == 0.0
+    assert rep.c_ih[0] < 1e-12
+    assert rep.failures(0) == ()
+    # Angled 0.2 rad towards each other (relative to the lane): the heading factor.
+    w = scene((0, FREE, 6.0, True, 0.0), (1, FREE, 6.0, False, 0.0))
+    w.f[F_PHI, 0] = 0.1
+    w.f[F_PHI, 1] = -0.1
+    assert assess(w, PARALLEL).d_safe[0] == pytest.approx(1.0 * (1.0 + 0.5 * 0.2 / math.pi))
+
+
+def test_parallel_lane_d_safe_holds_only_while_the_prediction_keeps_them_parallel():
+    # An HDV on the outer ring lane 3 m before its exit, a CAV beside it on the inner lane
+    # going on to the next arm: on parallel lanes now, not once the HDV is predicted on its
+    # exit arc.
+    theta = PARALLEL.geometry.diverge_theta[2, 1] - 3.0 / R_OUT
+    w = WorldState.empty(2)
+    for v, (lane, arm_out) in enumerate(((0, 3), (1, 2))):
+        place(w, v, PARALLEL, stage=RING, arm_in=0, arm_out=arm_out, lane=lane,
+              s=theta * PARALLEL.geometry.ring_radius[lane], speed=6.0, is_cav=v == 0,
+              agent=0 if v == 0 else -1)
+    sp = safety_vector(PARALLEL)
+    fp, ip = predict_nominal(w, PARALLEL)
+    kinds = [on_parallel_lanes(ip[k], 0, 1, sp) for k in range(fp.shape[0])]
+    assert kinds[0] and not kinds[-1]
+    f = w.f
+    nz = zone_count(f[F_X, [0]], f[F_Y, [0]], f[F_X, [1]], f[F_Y, [1]], PARALLEL)
+    table = dsafe(6.0, 6.0, f[F_PSI, 0], f[F_PSI, 1], 0, 1, nz[0], PARALLEL)
+    want = 0.0
+    for k in range(1, fp.shape[0]):
+        d_k = pair_distance(fp[k, F_X, [0]], fp[k, F_Y, [0]], fp[k, F_PSI, [0]],
+                            fp[k, F_X, [1]], fp[k, F_Y, [1]], fp[k, F_PSI, [1]], PARALLEL)[0]
+        ds_k = 1.0 if kinds[k] else table
+        want += max(0.0, 1.0 - d_k / ds_k) ** 2 / (1.0 + k)
+    rep = assess(w, PARALLEL)
+    assert rep.d_safe[0] == pytest.approx(1.0)
+    assert rep.r_temp[0] == pytest.approx(want / (fp.shape[0] - 1), rel=1e-12)
+    assert rep.r_temp[0] > 0.0  # the exiting HDV is within the Table II d_safe
 
 
 def test_assess_cav_near_the_edge():

@@ -8,8 +8,12 @@
   ``r_inst`` (eq. eq:risk_inst) now; ``R_T`` (eq. eq:risk_temp) over the nominal prediction
   of steps ``1 .. T`` (``T = SafetyConfig.horizon``) with the pair's current ``d_safe``;
   ``C_ih`` (eq. colli_prob_roundabout) as the largest one-step collision probability over
-  the horizon, for C2H pairs; ``Q`` (eqs. qc2c, qc2h); a pair is violated when ``Q >
-  Q_th`` (``q_th_cc`` or ``q_th_ch``);
+  the horizon, for C2H pairs; with ``SafetyConfig.parallel_lane_d_safe > 0`` a pair on
+  parallel lanes (:func:`~roundabout_env.safety.risk.on_parallel_lanes`) gets the
+  parallel-lane ``d_safe`` instead, now and at each predicted step at which the prediction
+  has it on parallel lanes (the Table II one of its current values at the others);
+  ``Q`` (eqs. qc2c, qc2h); a pair is violated when ``Q > Q_th`` (``q_th_cc`` or
+  ``q_th_ch``);
 * per vehicle, the C2B distance ``d_c2b`` and penalty ``phi_c2b`` (eq. dc2b);
 * per CAV: safe unless one of its pairs is violated (``"cc"``, ``"ch"``) or ``d_c2b <=
   c2b_min`` (``"c2b"``, where ``phi_c2b = -inf``).
@@ -87,6 +91,8 @@ from roundabout_env.safety.report import (
 from roundabout_env.safety.risk import (
     c2b_penalty_one,
     instantaneous_risk_one,
+    on_parallel_lanes,
+    parallel_safe_distance_one,
     rho_one,
     safe_distance_one,
     shared_zones_one,
@@ -208,30 +214,33 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
         dv = fs[F_V, i] - fs[F_V, j]
         d0 = corners_distance(_corners(corners, have_c, fpred, 0, i, sp),
                               _corners(corners, have_c, fpred, 0, j, sp))
-        ds = safe_distance_one(dv, wrap_pi(fs[F_PSI, i] - fs[F_PSI, j]),
-                               ins[I_LANE, i] - ins[I_LANE, j],
-                               shared_zones_one(masks[i], masks[j]), sp)
+        ds_table = safe_distance_one(dv, wrap_pi(fs[F_PSI, i] - fs[F_PSI, j]),
+                                     ins[I_LANE, i] - ins[I_LANE, j],
+                                     shared_zones_one(masks[i], masks[j]), sp)
+        ds_parallel = parallel_safe_distance_one(fs[F_PHI, i] - fs[F_PHI, j], sp)
+        ds = ds_parallel if on_parallel_lanes(ins, i, j, sp) else ds_table
         r_inst = instantaneous_risk_one(d0, ds, dv, sp[S_V_MAX])
         acc = 0.0
         c_max = 0.0
         for k in range(1, horizon + 1):
             if ipred[k, I_STATUS, i] == EXITED or ipred[k, I_STATUS, j] == EXITED:
                 continue
+            ds_k = ds_parallel if on_parallel_lanes(ipred[k], i, j, sp) else ds_table
             margin = CUT_SIGMAS * s_bound[k] if ch else 0.0
             dx = fpred[k, F_X, i] - fpred[k, F_X, j]
             dy = fpred[k, F_Y, i] - fpred[k, F_Y, j]
-            if math.sqrt(dx * dx + dy * dy) - reach >= ds + margin:
+            if math.sqrt(dx * dx + dy * dy) - reach >= ds_k + margin:
                 continue
             ca = _corners(corners, have_c, fpred, k, i, sp)
             dk = corners_distance(ca, _corners(corners, have_c, fpred, k, j, sp))
-            acc += rho_one(dk, ds) / (1.0 + k)
+            acc += rho_one(dk, ds_k) / (1.0 + k)
             if not ch:
                 continue
             vh = _position_variances(var, have_v, fpred, ipred, k, j, sp, cov)
             c_k = collision_probability_one(
                 ca, fpred[k, F_X, i], fpred[k, F_Y, i], fpred[k, F_X, j], fpred[k, F_Y, j],
                 fpred[k, F_PSI, j], fpred[k, F_PSI, j] + fpred[k, F_PHI, j], dk, vh[0],
-                vh[1], vh[2], fpred[k, F_V, j], ds, k * sp[S_DT], sp, scratch)
+                vh[1], vh[2], fpred[k, F_V, j], ds_k, k * sp[S_DT], sp, scratch)
             c_max = max(c_max, c_k)
         r_temp = acc / horizon
         out[ROW_D, p] = d0

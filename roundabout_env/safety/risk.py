@@ -11,6 +11,10 @@ conflict zone, the disc of radius ``zone_radius`` about it; the interaction area
 is in a zone when its centre is. ``alpha_z = 1 + (number of zones both vehicles are in)``; the
 discs of an arm's two merges overlap, so a pair between them counts both. With
 ``SafetyConfig.zone_factor = False`` no vehicle is in any zone (``alpha_z = 1``).
+
+Parallel lanes (an option, off by default): with ``SafetyConfig.parallel_lane_d_safe > 0``
+two vehicles in the two lanes of one section (:func:`on_parallel_lanes`) get
+:func:`parallel_safe_distance_one` in place of Table II's ``d_safe``.
 """
 
 from __future__ import annotations
@@ -24,6 +28,9 @@ from roundabout_env.config import Params
 from roundabout_env.geometry import (
     CF_X,
     CF_Y,
+    ENTRY_ARC,
+    ENTRY_LINE,
+    RING,
     boundary_edges,
     footprint_boundary_distance_to,
     wrap_pi,
@@ -37,6 +44,7 @@ from roundabout_env.safety.params import (
     S_C2B_SAFE,
     S_D_MIN,
     S_KAPPA_V,
+    S_PAR_D_SAFE,
     S_R_ISLAND,
     S_R_OUTER,
     S_V_REF,
@@ -50,6 +58,7 @@ from roundabout_env.safety.params import (
     safety_vector,
 )
 from roundabout_env.shapes import rect_distance
+from roundabout_env.state import I_ARM_IN, I_ARM_OUT, I_LANE, I_STAGE
 
 INT_ZONE_BIT = 62
 """Bit of ``Omega_int`` in a zone mask; bit ``c`` is conflict point ``c``."""
@@ -101,6 +110,38 @@ def safe_distance_one(dv: float, dpsi: float, dlane: float, n_zones: int,
     alpha_phi = 1.0 + sp[S_BETA_PHI] * abs(dpsi) / math.pi
     alpha_l = 1.0 + sp[S_BETA_L] * abs(dlane)
     return base * alpha_v * alpha_phi * alpha_l * (1.0 + n_zones)
+
+
+@njit(cache=True)
+def on_parallel_lanes(ins: np.ndarray, i: int, j: int, sp: np.ndarray) -> bool:
+    """Whether vehicles ``i`` and ``j`` of ``ins [N_INT, V]`` get the parallel-lane ``d_safe``.
+
+    True when ``SafetyConfig.parallel_lane_d_safe > 0`` and the two are in different lanes of
+    one section: both on the ring, or both on the entry line (entry arc) of one arm, or on
+    the exit arc (exit line) of one arm. The two lanes of a section run side by side.
+    """
+    if sp[S_PAR_D_SAFE] <= 0.0 or ins[I_LANE, i] == ins[I_LANE, j]:
+        return False
+    stage = ins[I_STAGE, i]
+    if stage != ins[I_STAGE, j]:
+        return False
+    if stage == RING:
+        return True
+    if stage in (ENTRY_LINE, ENTRY_ARC):
+        return ins[I_ARM_IN, i] == ins[I_ARM_IN, j]
+    return ins[I_ARM_OUT, i] == ins[I_ARM_OUT, j]
+
+
+@njit(cache=True)
+def parallel_safe_distance_one(dphi: float, sp: np.ndarray) -> float:
+    """``d_safe`` of a pair on parallel lanes (``SafetyConfig.parallel_lane_d_safe``) [m].
+
+    ``parallel_lane_d_safe * (1 + beta_phi |dphi| / pi)``, ``dphi`` the difference of the
+    headings relative to the lane: on parallel lanes that is the angle at which the two
+    close or open their side gap (the world heading difference is their angular separation
+    on the ring). Their speed difference runs along the lanes and does not close the gap.
+    """
+    return sp[S_PAR_D_SAFE] * (1.0 + sp[S_BETA_PHI] * abs(dphi) / math.pi)
 
 
 @njit(cache=True)
