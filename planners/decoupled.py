@@ -149,12 +149,12 @@ def _check_arm(x: int, k: int, a: int, flags: np.ndarray, stats: np.ndarray, sf:
 
 @njit(cache=True)
 def _candidates(x: int, k: int, arms_cand: np.ndarray, n_cand: np.ndarray, sf: np.ndarray,
-                si: np.ndarray, default: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
-                slots: np.ndarray) -> int:
+                si: np.ndarray, default: np.ndarray, diverge_theta: np.ndarray,
+                ring_radius: np.ndarray, kp: np.ndarray, slots: np.ndarray) -> int:
     """Candidate count of agent ``k`` at node ``x`` (computed on first use)."""
     if n_cand[x, k] < 0:
-        n_cand[x, k] = candidate_count(slots[k], x, sf, si, default, ring_radius, kp,
-                                       arms_cand[x, k])
+        n_cand[x, k] = candidate_count(slots[k], x, sf, si, default, diverge_theta,
+                                       ring_radius, kp, arms_cand[x, k])
     return n_cand[x, k]
 
 
@@ -172,7 +172,8 @@ def _select_arm(x: int, k: int, e_exp: float, explore: bool, arms_stats: np.ndar
     UCB1 (``explore``) or most visited, over the safe candidates within the widening limit
     (further ones when none of those is safe).
     """
-    n = _candidates(x, k, arms_cand, n_cand, sf, si, default, ring_radius, kp, slots)
+    n = _candidates(x, k, arms_cand, n_cand, sf, si, default, diverge_theta, ring_radius, kp,
+                    slots)
     limit = widening_limit(floats[T_VISITS, x], cfg[C_C_PW], cfg[C_ALPHA_PW]) if explore \
         else n
     span = qbounds[1] - qbounds[0]

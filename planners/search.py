@@ -86,9 +86,10 @@ from planners.tree import (
     UNVALUED,
 )
 from roundabout_env.dynamics import lane_change_mask
-from roundabout_env.geometry import ENTRY_ARC, EXIT_ARC
+from roundabout_env.geometry import ENTRY_ARC, EXIT_ARC, RING
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import components_kernel
+from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.safety.assessment import (
     assess_kernel,
     assess_rest_from_prediction,
@@ -98,7 +99,17 @@ from roundabout_env.safety.assessment import (
 from roundabout_env.safety.params import S_C2B_MIN
 from roundabout_env.safety.prediction import predict_kernel
 from roundabout_env.safety.report import N_PAIR_ROWS, ROW_Q, ROW_THRESHOLD
-from roundabout_env.state import ACTIVE, COLLIDED, I_STAGE, I_STATUS, OFFROAD
+from roundabout_env.state import (
+    ACTIVE,
+    COLLIDED,
+    F_RING_EXIT_S,
+    F_S,
+    I_ARM_OUT,
+    I_LANE,
+    I_STAGE,
+    I_STATUS,
+    OFFROAD,
+)
 
 # Entries of the search configuration vector ``cfg``.
 (C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES, C_HORIZON_VALUE,
@@ -154,17 +165,40 @@ def order_candidates(mask: np.ndarray, default: int, out: np.ndarray) -> int:
 
 
 @njit(cache=True)
+def loses_exit(fs: np.ndarray, ins: np.ndarray, diverge_theta: np.ndarray,
+               ring_radius: np.ndarray, v: int, delta: int) -> bool:
+    """Whether changing lane by ``delta`` takes vehicle ``v`` (on the ring) past its exit.
+
+    The exit of the target lane is then more than half a loop further on than the current
+    lane's: the route would go round once more.
+    """
+    lane = ins[I_LANE, v]
+    target = lane + delta
+    if target < 0 or target > 1:
+        return False
+    theta = fs[F_S, v] / ring_radius[lane]
+    left = fs[F_RING_EXIT_S, v] / ring_radius[lane] - theta
+    after = ring_exit_arc_length(theta, ring_radius[target],
+                                 diverge_theta[ins[I_ARM_OUT, v], target]) / ring_radius[target]
+    return after - theta > left + math.pi
+
+
+@njit(cache=True)
 def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
-                    default: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray,
-                    out: np.ndarray) -> int:
+                    default: np.ndarray, diverge_theta: np.ndarray, ring_radius: np.ndarray,
+                    kp: np.ndarray, out: np.ndarray) -> int:
     """Candidate actions of ``agent_slot`` in the state of node ``base``, in prior order.
 
     The lane changes ``LC`` would refuse are left out, and so, on an entry or exit arc (past
     the yield point, before the merge or the crossing), are accelerations above the default
     one: the gap the CAV committed to was judged with the driver model's acceleration, and
     the default keeps its headway to the other stream there (a project rule: without it the
-    search closes that headway below the 1 s PET threshold). An agent no longer on the road
-    has one candidate (keep speed and lane).
+    search closes that headway below the 1 s PET threshold). On the ring a lane change that
+    takes the CAV past its exit (:func:`loses_exit`) is left out too: the world keeps a
+    CAV's route, so the change would send it round once more, a loss the look-ahead is too
+    short to see (a project rule; without it 18 of 400 CAVs went round once more in Case 2
+    with ``parallel_lane_d_safe = 1``). An agent no longer on the road has one candidate
+    (keep speed and lane).
 
     Returns:
         How many candidates were written to ``out`` (``[15]``).
@@ -176,6 +210,11 @@ def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
     slots = np.array([agent_slot], dtype=np.int64)
     mask = lane_change_mask(sf[base], si[base], slots, ring_radius, kp, N_ACCEL)[0]
     stage = si[base][I_STAGE, agent_slot]
+    if stage == RING:
+        for d in range(2):
+            delta = 2 * d - 1
+            if loses_exit(sf[base], si[base], diverge_theta, ring_radius, agent_slot, delta):
+                mask[N_ACCEL * (delta + 1):N_ACCEL * (delta + 2)] = 0
     if own >= 0 and stage in (ENTRY_ARC, EXIT_ARC):
         for a in range(N_ACTIONS):
             if a % N_ACCEL > own % N_ACCEL:
@@ -186,7 +225,7 @@ def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
 @njit(cache=True)
 def set_candidates(node: int, agent: int, slots: np.ndarray, base: int, ints: np.ndarray,
                    cand: np.ndarray, sf: np.ndarray, si: np.ndarray, default: np.ndarray,
-                   ring_radius: np.ndarray, kp: np.ndarray) -> None:
+                   diverge_theta: np.ndarray, ring_radius: np.ndarray, kp: np.ndarray) -> None:
     """Candidate actions of planned agent ``agent`` for the children of ``node``.
 
     In the state of node ``base``; an agent given up on the path (``T_GIVEN_UP``) has one, its
@@ -197,7 +236,8 @@ def set_candidates(node: int, agent: int, slots: np.ndarray, base: int, ints: np
         cand[node, 0] = reference_action(default[base, slot])
         ints[T_N_CAND, node] = 1
         return
-    ints[T_N_CAND, node] = candidate_count(slot, base, sf, si, default, ring_radius, kp,
+    ints[T_N_CAND, node] = candidate_count(slot, base, sf, si, default, diverge_theta,
+                                           ring_radius, kp,
                                            cand[node])
 
 
@@ -219,7 +259,7 @@ def init_root(ints: np.ndarray, floats: np.ndarray, cand: np.ndarray, sf: np.nda
     floats[:, 0] = 0.0
     state_rules(sf[0], si[0], seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
                 ring_radius, kp, levels, default[0], refused[0])
-    set_candidates(0, 0, slots, 0, ints, cand, sf, si, default, ring_radius, kp)
+    set_candidates(0, 0, slots, 0, ints, cand, sf, si, default, diverge_theta, ring_radius, kp)
     counts[:] = 0
     counts[K_NODES] = 1
 
@@ -502,7 +542,7 @@ def grow(c: int, ints: np.ndarray, cand: np.ndarray, reward: np.ndarray, value0:
     n_agents = slots.shape[0]
     if ints[T_LEVEL, c] < cfg[C_D_MAX] * n_agents and (ints[T_FLAGS, c] & TERMINAL) == 0:
         set_candidates(c, ints[T_LEVEL, c] % n_agents, slots, ints[T_BASE, c], ints, cand, sf,
-                       si, default, ring_radius, kp_nominal)
+                       si, default, diverge_theta, ring_radius, kp_nominal)
 
 
 @njit(cache=True)
@@ -909,7 +949,7 @@ def decide(ints: np.ndarray, floats: np.ndarray, children: np.ndarray, cand: np.
     for k in range(n_agents):
         if ints[T_N_CAND, x] == 0:
             set_candidates(x, k, slots, ints[T_BASE, x], ints, cand, sf, si, default,
-                           ring_radius, kp_nominal)
+                           diverge_theta, ring_radius, kp_nominal)
         best = _most_visited(x, ints, floats, children, True)
         if best < 0:
             best = _most_visited(x, ints, floats, children, False)

@@ -290,7 +290,8 @@ def shield_kernel(f: np.ndarray, i: np.ndarray, t: float, slots: np.ndarray,
     t_next = t + kp[P_DT]
     result = np.zeros((3, n_agents), dtype=np.int64)
     for k in range(n_agents):
-        n = candidate_count(slots[k], 0, sf, si, default, ring_radius, kp, prior)
+        n = candidate_count(slots[k], 0, sf, si, default, diverge_theta, ring_radius, kp,
+                            prior)
         mask[:] = 0
         for m in range(n):
             mask[prior[m]] = 1

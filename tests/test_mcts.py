@@ -8,6 +8,7 @@ import planners
 import roundabout_env
 from planners.mcts import FIXED_RISK_OVERRIDES, MctsConfig, MctsPlanner
 from planners.rollout import (
+    N_ACCEL,
     N_VALUE_CFG,
     horizon_value,
     no_draws,
@@ -19,9 +20,11 @@ from planners.rollout import (
 from planners.search import (
     C_V_DES,
     agent_parts,
+    candidate_count,
     held_risk,
     held_risks,
     least_risky,
+    loses_exit,
     soft_first,
     step_value,
 )
@@ -283,6 +286,32 @@ def test_never_chooses_a_colliding_action_while_a_safe_one_exists(single):
         planner = planners.make("mcts-d8", iterations=60, mode=mode)
         planner.reset(seed)
         assert planner.act({}, snapshot_of(st, single))["cav_0"] not in colliding
+
+
+def test_no_candidate_lane_change_takes_the_cav_past_its_exit(single):
+    geo = single.geometry
+    r0 = geo.ring_radius[0]
+    out = np.empty(15, dtype=np.int64)
+
+    def candidates(lane, theta):
+        """Lane changes (``delta``) among the candidates of a lone CAV bound for arm 2."""
+        st = WorldState.empty(1)
+        place(st, 0, single, stage=RING, arm_in=0, arm_out=2, lane=lane,
+              s=theta * geo.ring_radius[lane], speed=6.0, is_cav=True, agent=0)
+        n = candidate_count(0, 0, st.f[None], st.i[None], np.full((1, 1), 7),
+                            geo.diverge_theta, geo.ring_radius, single.kernel, out)
+        return {int(a) // N_ACCEL - 1 for a in out[:n]} - {0}
+
+    inner, outer = geo.diverge_theta[2, 0], geo.diverge_theta[2, 1]
+    assert outer < inner  # the outer lane's exit arc leaves first
+    assert candidates(0, outer - 0.3) == {1}  # its exit still ahead in the outer lane
+    assert candidates(0, 0.5 * (inner + outer)) == set()  # past it: once more round
+    assert candidates(1, outer - 0.01) == {-1}  # the inner lane's exit is further on
+    st = WorldState.empty(1)
+    place(st, 0, single, stage=RING, arm_in=0, arm_out=2, lane=0, s=(outer + 0.01) * r0,
+          speed=6.0, is_cav=True, agent=0)
+    assert loses_exit(st.f, st.i, geo.diverge_theta, geo.ring_radius, 0, 1)
+    assert not loses_exit(st.f, st.i, geo.diverge_theta, geo.ring_radius, 0, -1)  # no lane
 
 
 def _check_tree(tree, d_max=8):
