@@ -196,9 +196,9 @@ def candidate_count(agent_slot: int, base: int, sf: np.ndarray, si: np.ndarray,
     search closes that headway below the 1 s PET threshold). On the ring a lane change that
     takes the CAV past its exit (:func:`loses_exit`) is left out too: the world keeps a
     CAV's route, so the change would send it round once more, a loss the look-ahead is too
-    short to see (a project rule; without it 18 of 400 CAVs went round once more in Case 2
-    with ``parallel_lane_d_safe = 1``). An agent no longer on the road has one candidate
-    (keep speed and lane).
+    short to see (a project rule; without it, in Case 2 with ``parallel_lane_d_safe = 1``,
+    18 of 400 CAVs drove one loop more than with the default ``d_safe``). An agent no
+    longer on the road has one candidate (keep speed and lane).
 
     Returns:
         How many candidates were written to ``out`` (``[15]``).

@@ -53,6 +53,7 @@ from roundabout_env.safety.params import (
     S_C2B_MIN,
     S_DT,
     S_LEN,
+    S_PAR_D_SAFE,
     S_QTH_CC,
     S_QTH_CH,
     S_V_MAX,
@@ -206,6 +207,7 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
     for v in range(n_v):
         if ins[I_STATUS, v] == ACTIVE:
             masks[v] = zone_mask_one(fs[F_X, v], fs[F_Y, v], conflicts, sp)
+    parallel_on = sp[S_PAR_D_SAFE] > 0.0
 
     for p in range(idx.shape[1]):
         i = idx[0, p]
@@ -225,7 +227,8 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
         for k in range(1, horizon + 1):
             if ipred[k, I_STATUS, i] == EXITED or ipred[k, I_STATUS, j] == EXITED:
                 continue
-            ds_k = ds_parallel if on_parallel_lanes(ipred[k], i, j, sp) else ds_table
+            ds_k = ds_parallel if parallel_on and on_parallel_lanes(ipred[k], i, j, sp) \
+                else ds_table
             margin = CUT_SIGMAS * s_bound[k] if ch else 0.0
             dx = fpred[k, F_X, i] - fpred[k, F_X, j]
             dy = fpred[k, F_Y, i] - fpred[k, F_Y, j]
