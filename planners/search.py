@@ -237,8 +237,7 @@ def set_candidates(node: int, agent: int, slots: np.ndarray, base: int, ints: np
         ints[T_N_CAND, node] = 1
         return
     ints[T_N_CAND, node] = candidate_count(slot, base, sf, si, default, diverge_theta,
-                                           ring_radius, kp,
-                                           cand[node])
+                                           ring_radius, kp, cand[node])
 
 
 @njit(cache=True)
