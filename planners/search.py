@@ -87,9 +87,9 @@ from planners.tree import (
 )
 from roundabout_env.dynamics import lane_change_mask
 from roundabout_env.geometry import ENTRY_ARC, EXIT_ARC, RING
+from roundabout_env.hdv import lane_exit_remaining
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import components_kernel
-from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.safety.assessment import (
     assess_kernel,
     assess_rest_from_prediction,
@@ -104,7 +104,6 @@ from roundabout_env.state import (
     COLLIDED,
     F_RING_EXIT_S,
     F_S,
-    I_ARM_OUT,
     I_LANE,
     I_STAGE,
     I_STATUS,
@@ -176,11 +175,10 @@ def loses_exit(fs: np.ndarray, ins: np.ndarray, diverge_theta: np.ndarray,
     target = lane + delta
     if target < 0 or target > 1:
         return False
-    theta = fs[F_S, v] / ring_radius[lane]
-    left = fs[F_RING_EXIT_S, v] / ring_radius[lane] - theta
-    after = ring_exit_arc_length(theta, ring_radius[target],
-                                 diverge_theta[ins[I_ARM_OUT, v], target]) / ring_radius[target]
-    return after - theta > left + math.pi
+    left = (fs[F_RING_EXIT_S, v] - fs[F_S, v]) / ring_radius[lane]
+    after = lane_exit_remaining(fs, ins, ring_radius, diverge_theta, v, target) / \
+        ring_radius[target]
+    return after > left + math.pi
 
 
 @njit(cache=True)

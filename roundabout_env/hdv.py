@@ -612,14 +612,25 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
 
 
 @njit(cache=True, inline="always")
+def lane_exit_remaining(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
+                        diverge_theta: np.ndarray, v: int, lane: int) -> float:
+    """Arc length on ring lane ``lane`` to the next diverge point of ``v``'s exit arm [m].
+
+    Measured from abreast of vehicle ``v`` (on the ring, in any lane), in ``[0, 2 pi
+    R_lane)``.
+    """
+    theta = fs[F_S, v] / ring_radius[ins[I_LANE, v]]
+    return ring_exit_arc_length(theta, ring_radius[lane],
+                                diverge_theta[ins[I_ARM_OUT, v], lane]) - theta * ring_radius[lane]
+
+
+@njit(cache=True, inline="always")
 def planned_lane_remaining(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
                            diverge_theta: np.ndarray, v: int) -> float:
-    """Arc length left on the planned exit lane before its diverge point [m].
+    """Arc length left on the planned exit lane before its next diverge point [m].
 
-    For a vehicle on the ring; negative once it is past that point.
+    For a vehicle on the ring; in ``[0, 2 pi R_plan)``, never negative: once past that point
+    it is nearly a loop (so the "too late" test ``< 0`` in ``dynamics.step`` never fires;
+    issue #13).
     """
-    lane = ins[I_LANE, v]
-    plan = ins[I_PLAN_LANE, v]
-    theta = fs[F_S, v] / ring_radius[lane]
-    return ring_exit_arc_length(theta, ring_radius[plan],
-                                diverge_theta[ins[I_ARM_OUT, v], plan]) - theta * ring_radius[plan]
+    return lane_exit_remaining(fs, ins, ring_radius, diverge_theta, v, ins[I_PLAN_LANE, v])
