@@ -87,7 +87,7 @@ from planners.tree import (
 )
 from roundabout_env.dynamics import lane_change_mask
 from roundabout_env.geometry import ENTRY_ARC, EXIT_ARC, RING
-from roundabout_env.hdv import lane_exit_remaining
+from roundabout_env.hdv import exit_passed
 from roundabout_env.kernel_params import P_DT
 from roundabout_env.rewards import components_kernel
 from roundabout_env.safety.assessment import (
@@ -102,8 +102,6 @@ from roundabout_env.safety.report import N_PAIR_ROWS, ROW_Q, ROW_THRESHOLD
 from roundabout_env.state import (
     ACTIVE,
     COLLIDED,
-    F_RING_EXIT_S,
-    F_S,
     I_LANE,
     I_STAGE,
     I_STATUS,
@@ -168,17 +166,13 @@ def loses_exit(fs: np.ndarray, ins: np.ndarray, diverge_theta: np.ndarray,
                ring_radius: np.ndarray, v: int, delta: int) -> bool:
     """Whether changing lane by ``delta`` takes vehicle ``v`` (on the ring) past its exit.
 
-    The exit of the target lane is then more than half a loop further on than the current
-    lane's: the route would go round once more.
+    The vehicle is then past the target lane's diverge point (:func:`exit_passed`): the route
+    would go round once more. ``False`` when there is no lane ``delta`` away.
     """
-    lane = ins[I_LANE, v]
-    target = lane + delta
+    target = ins[I_LANE, v] + delta
     if target < 0 or target > 1:
         return False
-    left = (fs[F_RING_EXIT_S, v] - fs[F_S, v]) / ring_radius[lane]
-    after = lane_exit_remaining(fs, ins, ring_radius, diverge_theta, v, target) / \
-        ring_radius[target]
-    return after > left + math.pi
+    return exit_passed(fs, ins, ring_radius, diverge_theta, v, target)
 
 
 @njit(cache=True)

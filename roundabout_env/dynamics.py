@@ -40,9 +40,9 @@ from roundabout_env.geometry import (
 )
 from roundabout_env.hdv import (
     driver_model,
+    exit_passed,
     lane_keeper,
     noise_scales,
-    planned_lane_remaining,
     stream_distances,
 )
 from roundabout_env.kernel_params import (
@@ -534,7 +534,7 @@ def step_kernel_into(fs: np.ndarray, ins: np.ndarray, t: float, seg: np.ndarray,
             continue
         if ins[I_IS_CAV, v] == 0 and ins[I_STAGE, v] == RING and \
                 ins[I_PLAN_LANE, v] != ins[I_LANE, v] and \
-                planned_lane_remaining(fs, ins, ring_radius, diverge_theta, v) < 0.0:
+                exit_passed(fs, ins, ring_radius, diverge_theta, v, ins[I_PLAN_LANE, v]):
             ins[I_PLAN_LANE, v] = ins[I_LANE, v]  # too late: leave from the current lane
         if request[v] == 0:
             continue

@@ -630,7 +630,22 @@ def planned_lane_remaining(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndar
     """Arc length left on the planned exit lane before its next diverge point [m].
 
     For a vehicle on the ring; in ``[0, 2 pi R_plan)``, never negative: once past that point
-    it is nearly a loop (so the "too late" test ``< 0`` in ``dynamics.step`` never fires;
-    issue #13).
+    it is nearly a loop (:func:`exit_passed` tells the two apart).
     """
     return lane_exit_remaining(fs, ins, ring_radius, diverge_theta, v, ins[I_PLAN_LANE, v])
+
+
+@njit(cache=True)
+def exit_passed(fs: np.ndarray, ins: np.ndarray, ring_radius: np.ndarray,
+                diverge_theta: np.ndarray, v: int, lane: int) -> bool:
+    """Whether vehicle ``v`` (on the ring) is past its exit arm's diverge point on ``lane``.
+
+    That exit is then more than half a loop further on (in ring angle) than the one ``v``'s
+    route leaves its current lane from (``F_RING_EXIT_S``): leaving from ``lane`` would take
+    it round once more. The two lanes' diverge points of one arm are less than half a loop
+    apart, so an exit not yet reached is never mistaken for a passed one.
+    """
+    here = (fs[F_RING_EXIT_S, v] - fs[F_S, v]) / ring_radius[ins[I_LANE, v]]
+    there = lane_exit_remaining(fs, ins, ring_radius, diverge_theta, v, lane) / \
+        ring_radius[lane]
+    return there > here + math.pi

@@ -39,6 +39,7 @@ from roundabout_env.state import (
     I_LANE,
     I_LC_RESULT,
     I_PARTNER,
+    I_PLAN_LANE,
     I_STAGE,
     I_STATUS,
     OFFROAD,
@@ -126,6 +127,23 @@ def test_lane_change_refused_by_gap_condition(params):
     assert step(st1, _controls(1, lc=1), params, np.random.default_rng(0)).i[I_LC_RESULT, 0] == -1
     st1 = _one(params, stage=RING, arm_in=0, arm_out=2, lane=0, s=20.0, speed=5.0)
     assert step(st1, _controls(1, lc=-1), params, np.random.default_rng(0)).i[I_LC_RESULT, 0] == -1
+
+
+def test_an_hdv_past_its_planned_lanes_exit_plans_to_leave_from_its_own_lane(params):
+    geo = params.geometry
+    inner, outer = geo.diverge_theta[2, 0], geo.diverge_theta[2, 1]
+    assert outer < inner  # the outer lane's exit arc leaves first
+    r0 = geo.ring_radius[0]
+
+    def plan_after_one_step(theta):
+        st = WorldState.empty(1)
+        place(st, 0, params, stage=RING, arm_in=0, arm_out=2, lane=0, s=theta * r0, speed=6.0,
+              is_cav=False)
+        st.i[I_PLAN_LANE, 0] = 1  # bound for the outer lane's exit
+        return step(st, Controls.idle(1), params, np.random.default_rng(0)).i[I_PLAN_LANE, 0]
+
+    assert plan_after_one_step(outer - 0.3) == 1  # still ahead of the outer diverge point
+    assert plan_after_one_step(0.5 * (inner + outer)) == 0  # too late: leaves from lane 0
 
 
 def test_collision_removes_and_flags_both(params):
