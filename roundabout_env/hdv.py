@@ -436,6 +436,17 @@ def reach_beyond_half_width(phi: float, kp: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
+def max_reach_beyond_half_width(kp: np.ndarray) -> float:
+    """An upper bound of :func:`reach_beyond_half_width` over every heading [m].
+
+    ``0.5 (hypot(width, length) - width)`` (1.52 m for the default car), the rectangle's
+    half diagonal less half its width, plus 1 nm for rounding: a pre-test that spares the
+    trigonometry for cars too far off to reach at any heading.
+    """
+    return 0.5 * (math.sqrt(kp[P_WID] ** 2 + kp[P_LEN] ** 2) - kp[P_WID]) + 1e-9
+
+
+@njit(cache=True, inline="always")
 def heading_to_ring(fs: np.ndarray, v: int) -> float:
     """Heading of vehicle ``v`` relative to the ring's direction of travel where it is [rad]."""
     return wrap_pi(fs[F_PSI, v] - math.atan2(fs[F_Y, v], fs[F_X, v]) - 0.5 * math.pi)
@@ -456,9 +467,11 @@ def reaches_into_ring_lane(fs: np.ndarray, ring_radius: np.ndarray, kp: np.ndarr
     ``width + OVERLAP_MARGIN`` of the lane's centre line, widened by how far its rectangle reaches
     across the ring at its heading to it (:func:`reach_beyond_half_width`).
     """
-    r = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
-    return abs(r - ring_radius[lane]) < kp[P_WID] + OVERLAP_MARGIN + \
-        reach_beyond_half_width(heading_to_ring(fs, v), kp)
+    off = abs(math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2) - ring_radius[lane])
+    reach = kp[P_WID] + OVERLAP_MARGIN
+    if off >= reach + max_reach_beyond_half_width(kp):
+        return False
+    return off < reach + reach_beyond_half_width(heading_to_ring(fs, v), kp)
 
 
 @njit(cache=True)
@@ -487,6 +500,7 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
     r_v = math.sqrt(fs[F_X, v] ** 2 + fs[F_Y, v] ** 2)
     reach = kp[P_WID] + OVERLAP_MARGIN  # centre to lane centre (or v's) of an overlapping car
     reach_v = reach_beyond_half_width(fs[F_PHI, v], kp)
+    far = reach + max_reach_beyond_half_width(kp)  # no car further off reaches in
     own = pieces[v]  # one view, not one per vehicle ahead
     # Off the ring on an exit arc, a car whose body still reaches into the lane it left
     # treats ring cars ahead on that lane as leaders.
@@ -505,11 +519,13 @@ def driver_model(fs: np.ndarray, ins: np.ndarray, seg: np.ndarray, diverge_theta
         s_j = fs[F_S, j]
         if stage_j == RING and ring_lane >= 0 and sj != ring_lane:
             r_j = math.sqrt(fs[F_X, j] ** 2 + fs[F_Y, j] ** 2)
-            reach_j = reach + reach_beyond_half_width(fs[F_PHI, j], kp)
-            if abs(r_j - ring_radius[ring_lane]) < reach_j or \
-                    (ins[I_STAGE, v] == RING and abs(r_j - r_v) < reach_j + reach_v):
-                s_j = s_j / ring_radius[sj] * ring_radius[ring_lane]
-                sj = ring_lane
+            off_lane = abs(r_j - ring_radius[ring_lane])
+            off_v = abs(r_j - r_v) if ins[I_STAGE, v] == RING else math.inf
+            if off_lane < far or off_v < far + reach_v:  # near enough at some heading
+                reach_j = reach + reach_beyond_half_width(fs[F_PHI, j], kp)
+                if off_lane < reach_j or off_v < reach_j + reach_v:
+                    s_j = s_j / ring_radius[sj] * ring_radius[ring_lane]
+                    sj = ring_lane
         elif stage_j == EXIT_ARC and ring_lane >= 0 and \
                 reaches_into_ring_lane(fs, ring_radius, kp, j, ins[I_LANE, j]):
             # Off the ring, its body still reaches into the lane it left: where it is

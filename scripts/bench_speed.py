@@ -14,7 +14,9 @@ horizon 8) on Case 2 states with all 4 CAVs and 4 HDVs on the road, sampled alon
 driven by the IDM reference decisions, with its parts: the nominal prediction (8
 ``step_kernel`` calls) and, inside each step, the route pieces and conflict distances
 (``route_paths``) and the driver decisions (``route_paths`` plus the driver model of every vehicle);
-the 8 C2B distances; the HDV uncertainty growth ratios outer / inner lane at 12 s; and
+the driver decisions also on as many dense states (``demand`` at 720 veh/h per arm, about 25
+vehicles on the road); the 8 C2B distances; the HDV uncertainty growth ratios outer / inner
+lane at 12 s; and
 the exact Shapley credit for 8 CAVs (``scripts/bench_credit.py``).
 
 ``python scripts/bench_speed.py planner --planner NAME ...``: decision latency of any
@@ -147,6 +149,29 @@ def _case2_states(n_states: int, seed: int) -> tuple[Any, list[Any]]:
     return params, states[:n_states]
 
 
+def _dense_states(n_states: int, seed: int) -> tuple[Any, list[Any]]:
+    """States of the ``demand`` preset at 720 veh/h per arm (near capacity).
+
+    Every fifth step from 60 s on of one IDM-driven run: about 25 vehicles on the road.
+    """
+    from roundabout_env.dynamics import Controls, driver_decisions, step
+    from roundabout_env.scenarios import initial_state, make_params
+
+    params = make_params("demand", flow=720)
+    rng = np.random.default_rng(seed)
+    world = initial_state(params, rng)
+    controls = Controls.idle(world.n)
+    states = []
+    k = 0
+    while len(states) < n_states:
+        if k >= 300 and k % 5 == 0:
+            states.append(world)
+        controls.accel[:] = driver_decisions(world, params)[0]
+        world = step(world, controls, params, rng)
+        k += 1
+    return params, states
+
+
 def _per_call_us(fn: Any, states: list[Any], number: int) -> list[float]:
     out = []
     for st in states:
@@ -161,7 +186,7 @@ def bench_safety(args: argparse.Namespace) -> dict[str, Any]:
     from roundabout_env.safety import assess, c2b_distance, hdv_covariance
     from roundabout_env.safety.params import nominal_kernel
     from roundabout_env.safety.prediction import predict_kernel
-    from roundabout_env.state import F_PSI, F_X, F_Y
+    from roundabout_env.state import ACTIVE, F_PSI, F_X, F_Y, I_STATUS
 
     params, states = _case2_states(args.states, args.seed)
     geo = params.geometry.kernel_arrays
@@ -187,6 +212,18 @@ def bench_safety(args: argparse.Namespace) -> dict[str, Any]:
         if name == "assess":
             out["assess_p95_us"] = round(float(np.percentile(runs, 95)), 2)
             out["assess_max_us"] = round(max(runs), 2)
+    dense_params, dense = _dense_states(args.states, args.seed)
+    dense_geo = dense_params.geometry.kernel_arrays
+    dense_kp = dense_params.kernel
+
+    def dense_fn(st: Any) -> Any:
+        return driver_decisions_kernel(st.f, st.i, *dense_geo, dense_kp)
+
+    dense_fn(dense[0])
+    runs = [t for _ in range(args.repeats) for t in _per_call_us(dense_fn, dense, args.number)]
+    out["dense_vehicles_per_state"] = round(statistics.mean(
+        int(np.sum(st.i[I_STATUS] == ACTIVE)) for st in dense), 1)
+    out["dense_driver_decisions_median_us"] = round(statistics.median(runs), 2)
     out["prediction_per_step_us"] = round(out["prediction_median_us"] / horizon, 2)
     out["assess_other_median_us"] = round(out["assess_median_us"] - out["prediction_median_us"],
                                           2)
@@ -230,7 +267,8 @@ def main(argv: list[str] | None = None) -> None:
     env.add_argument("--seed", type=int, default=0)
     env.set_defaults(func=bench_env)
     safety = sub.add_parser("safety", help="safety.assess on Case 2 states, with its parts")
-    safety.add_argument("--states", type=int, default=40, help="Case 2 states timed")
+    safety.add_argument("--states", type=int, default=40,
+                        help="Case 2 states timed, and as many dense ones")
     safety.add_argument("--number", type=int, default=200, help="calls per state and run")
     safety.add_argument("--repeats", type=int, default=3, help="runs over all states")
     safety.add_argument("--seed", type=int, default=0)

@@ -23,6 +23,16 @@ episode (README "Near capacity on the fixed world: where the MCTS's CAVs lose ti
 
     python scripts/trace_episode.py --planner mcts-d8 --scenario demand --episode 20 \
         --override flow=720 --stages
+
+With ``--no-safe-pairs`` (for such a planner) it then prints, for the CAV decisions with no
+safe action, which pair the world's safety assessment (``safety.assess`` of the state the
+decision starts from) finds riskiest for that CAV, by its kind: ``same lane`` (one lane of
+one section: the ring, or one arm's entry line and arc, or its exit arc and line),
+``parallel lanes`` (the two lanes of one section), ``merge or crossing`` (any other pair), or
+``none over threshold`` (no pair of the CAV's risk over its threshold now: the verdict came
+from the prediction of the held action, the yield rule or the road boundary). Per kind: the
+decisions, their share, the share whose other vehicle is an HDV, and the medians of the
+pair's distance and safe distance [m].
 """
 
 from __future__ import annotations
@@ -37,8 +47,20 @@ from roundabout_bench.cli import parse_override
 from roundabout_env.env import RoundaboutParallelEnv, Snapshot
 from roundabout_env.episode import episode_seed
 from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_ARC, EXIT_LINE, RING
+from roundabout_env.safety import assess
 from roundabout_env.scenarios import PRESETS, make_params
-from roundabout_env.state import ACTIVE, COLLIDED, EXITED, F_V, I_IS_CAV, I_STAGE, I_STATUS
+from roundabout_env.state import (
+    ACTIVE,
+    COLLIDED,
+    EXITED,
+    F_V,
+    I_ARM_IN,
+    I_ARM_OUT,
+    I_IS_CAV,
+    I_LANE,
+    I_STAGE,
+    I_STATUS,
+)
 from roundabout_env.streams import planner_seed
 
 STANDING = 0.1
@@ -92,6 +114,69 @@ class StageTally:
         return out
 
 
+PAIR_KINDS = ("same lane", "parallel lanes", "merge or crossing", "none over threshold")
+"""Rows of the ``--no-safe-pairs`` table (module docstring)."""
+
+
+def section(ins: np.ndarray, v: int) -> tuple[int, int]:
+    """``(stage group, arm)`` of vehicle ``v``: the ring (arm -1), one arm's entry or exit."""
+    stage = int(ins[I_STAGE, v])
+    if stage == RING:
+        return RING, -1
+    if stage in (ENTRY_LINE, ENTRY_ARC):
+        return ENTRY_LINE, int(ins[I_ARM_IN, v])
+    return EXIT_LINE, int(ins[I_ARM_OUT, v])
+
+
+def pair_kind(ins: np.ndarray, i: int, j: int) -> str:
+    """``same lane``, ``parallel lanes`` or ``merge or crossing`` (module docstring)."""
+    if section(ins, i) != section(ins, j):
+        return "merge or crossing"
+    return "same lane" if ins[I_LANE, i] == ins[I_LANE, j] else "parallel lanes"
+
+
+class NoSafePairTally:
+    """The riskiest pair of each CAV decision without a safe action, by kind."""
+
+    def __init__(self) -> None:
+        self.rows: dict[str, list[tuple[float, float, float]]] = {k: [] for k in PAIR_KINDS}
+        """Per kind: ``(other is an HDV, d [m], d_safe [m])`` per decision."""
+
+    def add(self, snapshot: Snapshot, safe: dict[str, bool] | None) -> None:
+        """Count the decisions of the step from ``snapshot`` that had no safe action."""
+        if not safe or all(safe.values()):
+            return
+        report = assess(snapshot)
+        w = snapshot.state
+        ratio = report.q / report.threshold
+        for agent, ok in safe.items():
+            if ok:
+                continue
+            slot = snapshot.slot(agent)
+            mine = np.flatnonzero((report.i == slot) | (report.j == slot))
+            if mine.size == 0 or ratio[mine].max() <= 1.0:
+                self.rows["none over threshold"].append((np.nan, np.nan, np.nan))
+                continue
+            p = int(mine[np.argmax(ratio[mine])])
+            other = int(report.j[p] if report.i[p] == slot else report.i[p])
+            self.rows[pair_kind(w.i, slot, other)].append(
+                (float(w.i[I_IS_CAV, other] == 0), float(report.d[p]), float(report.d_safe[p])))
+
+    def lines(self) -> list[str]:
+        """The table: per kind, decisions, share, other an HDV %, median d and d_safe [m]."""
+        out = ["riskiest pair       decisions share%  HDV%  d m  d_safe m"]
+        total = max(sum(len(r) for r in self.rows.values()), 1)
+        for kind in PAIR_KINDS:
+            rows = np.array(self.rows[kind]).reshape(-1, 3)
+            if kind == "none over threshold" or not len(rows):
+                out.append(f"{kind:<19} {len(rows):9d} {100.0 * len(rows) / total:6.1f}")
+                continue
+            hdv, d, d_safe = 100.0 * rows[:, 0].mean(), *np.median(rows[:, 1:], axis=0)
+            out.append(f"{kind:<19} {len(rows):9d} {100.0 * len(rows) / total:6.1f} "
+                       f"{hdv:5.1f} {d:4.1f} {d_safe:9.1f}")
+        return out
+
+
 def traffic_line(env: RoundaboutParallelEnv) -> str:
     """``t on_road standing exited collided`` of the env's world now."""
     w = env.world
@@ -121,6 +206,9 @@ def main(argv: list[str] | None = None) -> None:
                         metavar="KEY=VALUE", help="a field of the planner (JSON value), repeatable")
     parser.add_argument("--stages", action="store_true",
                         help="then print where the CAVs spent their time (module docstring)")
+    parser.add_argument("--no-safe-pairs", action="store_true",
+                        help="then print the riskiest pairs of the decisions with no safe "
+                             "action (module docstring)")
     args = parser.parse_args(argv)
     if not args.every > 0:
         raise SystemExit(f"--every must be > 0 s, got {args.every}")
@@ -138,6 +226,7 @@ def main(argv: list[str] | None = None) -> None:
     print("      t road stand exit coll", flush=True)
     next_line = 0.0
     tally = StageTally()
+    pairs = NoSafePairTally()
     while env.agents and env.world.t < args.until - 1e-9:
         if env.world.t >= next_line - 1e-9:
             print(traffic_line(env), flush=True)
@@ -146,10 +235,14 @@ def main(argv: list[str] | None = None) -> None:
         actions = planner.act(observations, snapshot)
         if args.stages:
             tally.add(snapshot, getattr(planner, "last_safe", None))
+        if args.no_safe_pairs:
+            pairs.add(snapshot, getattr(planner, "last_safe", None))
         observations, *_ = env.step(actions)
     print(traffic_line(env), flush=True)
     if args.stages:
         print("\n".join(tally.lines(params.dynamics.dt)), flush=True)
+    if args.no_safe_pairs:
+        print("\n".join(pairs.lines()), flush=True)
 
 
 if __name__ == "__main__":

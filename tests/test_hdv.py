@@ -19,6 +19,7 @@ from roundabout_env.hdv import (
     gap_accepted,
     idm_accel,
     lane_keeper,
+    max_reach_beyond_half_width,
     noise_scales,
     reach_beyond_half_width,
 )
@@ -158,6 +159,15 @@ def test_reach_beyond_half_width_hand_values(params):
     phi = 0.25
     assert reach_beyond_half_width(-phi, kp) == pytest.approx(
         0.5 * (1.8 * math.cos(phi) + 4.5 * math.sin(phi)) - 0.9)
+
+
+def test_max_reach_beyond_half_width_bounds_every_heading(params):
+    kp = params.kernel
+    bound = max_reach_beyond_half_width(kp)
+    assert bound == pytest.approx(0.5 * (math.hypot(1.8, 4.5) - 1.8))  # 1.52 m
+    reach = [reach_beyond_half_width(phi, kp) for phi in np.linspace(-math.pi, math.pi, 20001)]
+    assert max(reach) <= bound
+    assert reach_beyond_half_width(math.atan2(4.5, 1.8), kp) == pytest.approx(bound)  # attained
 
 
 @pytest.mark.parametrize(("phi", "is_leader"), [(0.0, False), (-0.25, True)])

@@ -1,8 +1,14 @@
 """scripts/trace_episode.py: the traffic of one episode, line by line."""
 
+import numpy as np
 import pytest
+from conftest import place
 
-from scripts.trace_episode import main
+from roundabout_env.env import Snapshot
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, RING
+from roundabout_env.safety import assess
+from roundabout_env.state import WorldState
+from scripts.trace_episode import NoSafePairTally, main, pair_kind
 
 
 def test_prints_the_traffic_every_interval(capsys):
@@ -49,3 +55,55 @@ def test_stages_say_where_the_cavs_spent_their_time(capsys):
             assert cells[name][3] == verdict
         for name in ("entry arc", "exit arc", "exit line"):
             assert cells[name] == ["0.0", "0.0", "0.00", "n/a"]
+
+
+def _scene(params):
+    """CAV 0 on the inner ring lane with an HDV 5 m ahead in its lane (0.5 m bumper to
+    bumper) and one abreast on the outer lane; HDVs on arm 1's inner entry line and arc."""
+    st = WorldState.empty(5)
+    place(st, 0, params, stage=RING, arm_in=0, arm_out=2, lane=0, s=20.0, speed=5.0,
+          is_cav=True, agent=0)
+    place(st, 1, params, stage=RING, arm_in=0, arm_out=2, lane=0, s=25.0, speed=5.0,
+          is_cav=False)
+    place(st, 2, params, stage=RING, arm_in=0, arm_out=2, lane=1, s=24.0,
+          speed=5.0, is_cav=False)
+    place(st, 3, params, stage=ENTRY_LINE, arm_in=1, arm_out=3, lane=0, s=10.0, speed=3.0,
+          is_cav=False)
+    place(st, 4, params, stage=ENTRY_ARC, arm_in=1, arm_out=3, lane=0, s=2.0, speed=3.0,
+          is_cav=False)
+    return st
+
+
+def test_pair_kinds_by_section_and_lane(params):
+    st = _scene(params)
+    assert pair_kind(st.i, 0, 1) == "same lane"
+    assert pair_kind(st.i, 0, 2) == "parallel lanes"
+    assert pair_kind(st.i, 0, 3) == "merge or crossing"
+    assert pair_kind(st.i, 3, 4) == "same lane"  # one lane: the entry line, then its arc
+
+
+def test_no_safe_pair_tally_counts_the_riskiest_pair_of_each_unsafe_decision(params):
+    st = _scene(params)
+    snap = Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
+                    np.zeros(st.n, dtype=bool))
+    report = assess(snap)
+    mine = np.flatnonzero((report.i == 0) | (report.j == 0))
+    ratio = report.q[mine] / report.threshold[mine]
+    riskiest = mine[np.argmax(ratio)]
+    assert ratio.max() > 1.0 and 1 in (report.i[riskiest], report.j[riskiest])
+    tally = NoSafePairTally()
+    tally.add(snap, {"cav_0": True})  # a safe decision: nothing counted
+    assert sum(len(r) for r in tally.rows.values()) == 0
+    tally.add(snap, {"cav_0": False})
+    assert tally.rows["same lane"] == [(1.0, float(report.d[riskiest]),
+                                        float(report.d_safe[riskiest]))]
+    lone = WorldState.empty(1)
+    place(lone, 0, params, stage=RING, arm_in=0, arm_out=2, lane=0, s=20.0, speed=5.0,
+          is_cav=True, agent=0)
+    tally.add(Snapshot(lone.frozen(), params, ("cav_0",), np.array([0]), "discrete",
+                       np.zeros(1, dtype=bool)), {"cav_0": False})
+    assert len(tally.rows["none over threshold"]) == 1
+    table = {line[:19].strip(): line[19:].split() for line in tally.lines()[1:]}
+    assert table["same lane"][:3] == ["1", "50.0", "100.0"]
+    assert table["none over threshold"] == ["1", "50.0"]
+    assert table["parallel lanes"] == ["0", "0.0"]
