@@ -32,13 +32,15 @@ one section: the ring, or one arm's entry line and arc, or its exit arc and line
 ``none over threshold`` (no pair of the CAV's risk over its threshold now: the verdict came
 from the prediction of the held action, the yield rule or the road boundary). Per kind: the
 decisions, their share, the share whose other vehicle is an HDV, and the medians of the
-pair's distance and safe distance [m].
+pair's distance and safe distance [m]; under ``merge or crossing``, the stages of the CAV
+and of the other vehicle, most frequent first.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections import Counter
 
 import numpy as np
 
@@ -70,6 +72,8 @@ STAGES = ((ENTRY_LINE, "entry line"), (ENTRY_ARC, "entry arc"), (RING, "ring"),
 """The stages of a route, in order, with their names in the ``--stages`` table."""
 STAGE_ROW = {stage: k for k, (stage, _) in enumerate(STAGES)}
 """Column of each stage in :attr:`StageTally.sums`."""
+STAGE_NAME = dict(STAGES)
+"""Name of each stage."""
 
 
 class StageTally:
@@ -141,6 +145,8 @@ class NoSafePairTally:
     def __init__(self) -> None:
         self.rows: dict[str, list[tuple[float, float, float]]] = {k: [] for k in PAIR_KINDS}
         """Per kind: ``(other is an HDV, d [m], d_safe [m])`` per decision."""
+        self.crossing_stages: Counter[tuple[str, str]] = Counter()
+        """Of the ``merge or crossing`` pairs: ``(CAV's stage, other's stage)`` counts."""
 
     def add(self, snapshot: Snapshot, safe: dict[str, bool] | None) -> None:
         """Count the decisions of the step from ``snapshot`` that had no safe action."""
@@ -159,8 +165,12 @@ class NoSafePairTally:
                 continue
             p = int(mine[np.argmax(ratio[mine])])
             other = int(report.j[p] if report.i[p] == slot else report.i[p])
-            self.rows[pair_kind(w.i, slot, other)].append(
+            kind = pair_kind(w.i, slot, other)
+            self.rows[kind].append(
                 (float(w.i[I_IS_CAV, other] == 0), float(report.d[p]), float(report.d_safe[p])))
+            if kind == "merge or crossing":
+                self.crossing_stages[(STAGE_NAME[int(w.i[I_STAGE, slot])],
+                                      STAGE_NAME[int(w.i[I_STAGE, other])])] += 1
 
     def lines(self) -> list[str]:
         """The table: per kind, decisions, share, other an HDV %, median d and d_safe [m]."""
@@ -174,6 +184,9 @@ class NoSafePairTally:
             hdv, d, d_safe = 100.0 * rows[:, 0].mean(), *np.median(rows[:, 1:], axis=0)
             out.append(f"{kind:<19} {len(rows):9d} {100.0 * len(rows) / total:6.1f} "
                        f"{hdv:5.1f} {d:4.1f} {d_safe:9.1f}")
+            if kind == "merge or crossing":
+                out += [f"  {mine} / {other:<10} {n:5d} {100.0 * n / total:6.1f}"
+                        for (mine, other), n in self.crossing_stages.most_common()]
         return out
 
 

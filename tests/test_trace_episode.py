@@ -5,7 +5,7 @@ import pytest
 from conftest import place
 
 from roundabout_env.env import Snapshot
-from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, RING
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, RING, SEG_LEN, seg_id
 from roundabout_env.safety import assess
 from roundabout_env.state import WorldState
 from scripts.trace_episode import NoSafePairTally, main, pair_kind
@@ -107,3 +107,20 @@ def test_no_safe_pair_tally_counts_the_riskiest_pair_of_each_unsafe_decision(par
     assert table["same lane"][:3] == ["1", "50.0", "100.0"]
     assert table["none over threshold"] == ["1", "50.0"]
     assert table["parallel lanes"] == ["0", "0.0"]
+
+
+def test_a_merging_pair_is_counted_with_its_stages(params):
+    """A CAV at the end of arm 0's outer entry arc, an HDV on the outer ring lane at its
+    merge point: the riskiest pair is a merge, CAV on the entry arc, HDV on the ring."""
+    geo = params.geometry
+    st = WorldState.empty(2)
+    place(st, 0, params, stage=ENTRY_ARC, arm_in=0, arm_out=2, lane=1,
+          s=geo.seg[seg_id(ENTRY_ARC, 0, 1), SEG_LEN] - 1.0, speed=4.0, is_cav=True, agent=0)
+    place(st, 1, params, stage=RING, arm_in=3, arm_out=2, lane=1,
+          s=24.0 * geo.merge_theta[0, 1] - 4.0, speed=5.0, is_cav=False)
+    tally = NoSafePairTally()
+    tally.add(Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
+                       np.zeros(2, dtype=bool)), {"cav_0": False})
+    assert len(tally.rows["merge or crossing"]) == 1
+    assert tally.crossing_stages == {("entry arc", "ring"): 1}
+    assert "  entry arc / ring           1  100.0" in tally.lines()
