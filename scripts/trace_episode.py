@@ -33,7 +33,8 @@ one section: the ring, or one arm's entry line and arc, or its exit arc and line
 from the prediction of the held action, the yield rule or the road boundary). Per kind: the
 decisions, their share, the share whose other vehicle is an HDV, and the medians of the
 pair's distance and safe distance [m]; under ``merge or crossing``, the stages of the CAV
-and of the other vehicle, most frequent first.
+and of the other vehicle (and, when both are off the ring, whether on one arm, ``=``, or
+two, ``x``), most frequent first.
 """
 
 from __future__ import annotations
@@ -145,8 +146,10 @@ class NoSafePairTally:
     def __init__(self) -> None:
         self.rows: dict[str, list[tuple[float, float, float]]] = {k: [] for k in PAIR_KINDS}
         """Per kind: ``(other is an HDV, d [m], d_safe [m])`` per decision."""
-        self.crossing_stages: Counter[tuple[str, str]] = Counter()
-        """Of the ``merge or crossing`` pairs: ``(CAV's stage, other's stage)`` counts."""
+        self.crossing_stages: Counter[tuple[str, str, str]] = Counter()
+        """Of the ``merge or crossing`` pairs: ``(CAV's stage, other's stage, arms)`` counts,
+        arms ``=`` (both off the ring, on one arm), ``x`` (two arms) or empty (one on the
+        ring)."""
 
     def add(self, snapshot: Snapshot, safe: dict[str, bool] | None) -> None:
         """Count the decisions of the step from ``snapshot`` that had no safe action."""
@@ -169,8 +172,11 @@ class NoSafePairTally:
             self.rows[kind].append(
                 (float(w.i[I_IS_CAV, other] == 0), float(report.d[p]), float(report.d_safe[p])))
             if kind == "merge or crossing":
+                (_, arm_mine), (_, arm_other) = section(w.i, slot), section(w.i, other)
+                arms = "" if min(arm_mine, arm_other) < 0 else \
+                    "=" if arm_mine == arm_other else "x"
                 self.crossing_stages[(STAGE_NAME[int(w.i[I_STAGE, slot])],
-                                      STAGE_NAME[int(w.i[I_STAGE, other])])] += 1
+                                      STAGE_NAME[int(w.i[I_STAGE, other])], arms)] += 1
 
     def lines(self) -> list[str]:
         """The table: per kind, decisions, share, other an HDV %, median d and d_safe [m]."""
@@ -185,8 +191,9 @@ class NoSafePairTally:
             out.append(f"{kind:<19} {len(rows):9d} {100.0 * len(rows) / total:6.1f} "
                        f"{hdv:5.1f} {d:4.1f} {d_safe:9.1f}")
             if kind == "merge or crossing":
-                out += [f"  {mine} / {other:<10} {n:5d} {100.0 * n / total:6.1f}"
-                        for (mine, other), n in self.crossing_stages.most_common()]
+                out += [f"  {mine} / {other} {arms:<1} {n:{24 - len(mine) - len(other)}d} "
+                        f"{100.0 * n / total:6.1f}"
+                        for (mine, other, arms), n in self.crossing_stages.most_common()]
         return out
 
 

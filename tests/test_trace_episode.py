@@ -5,9 +5,9 @@ import pytest
 from conftest import place
 
 from roundabout_env.env import Snapshot
-from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, RING, SEG_LEN, seg_id
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_LINE, RING, SEG_LEN, seg_id
 from roundabout_env.safety import assess
-from roundabout_env.state import WorldState
+from roundabout_env.state import F_X, F_Y, WorldState
 from scripts.trace_episode import NoSafePairTally, main, pair_kind
 
 
@@ -110,17 +110,37 @@ def test_no_safe_pair_tally_counts_the_riskiest_pair_of_each_unsafe_decision(par
 
 
 def test_a_merging_pair_is_counted_with_its_stages(params):
-    """A CAV at the end of arm 0's outer entry arc, an HDV on the outer ring lane at its
-    merge point: the riskiest pair is a merge, CAV on the entry arc, HDV on the ring."""
+    """A CAV at the end of arm 0's outer entry arc, an HDV on the outer ring lane 8 m before
+    its merge point: the riskiest pair is a merge, CAV on the entry arc, HDV on the ring."""
     geo = params.geometry
     st = WorldState.empty(2)
     place(st, 0, params, stage=ENTRY_ARC, arm_in=0, arm_out=2, lane=1,
           s=geo.seg[seg_id(ENTRY_ARC, 0, 1), SEG_LEN] - 1.0, speed=4.0, is_cav=True, agent=0)
     place(st, 1, params, stage=RING, arm_in=3, arm_out=2, lane=1,
-          s=24.0 * geo.merge_theta[0, 1] - 4.0, speed=5.0, is_cav=False)
+          s=24.0 * geo.merge_theta[0, 1] - 8.0, speed=5.0, is_cav=False)
     tally = NoSafePairTally()
     tally.add(Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
                        np.zeros(2, dtype=bool)), {"cav_0": False})
     assert len(tally.rows["merge or crossing"]) == 1
-    assert tally.crossing_stages == {("entry arc", "ring"): 1}
-    assert "  entry arc / ring           1  100.0" in tally.lines()
+    assert tally.crossing_stages == {("entry arc", "ring", ""): 1}
+    assert "  entry arc / ring             1  100.0" in tally.lines()
+    assert 0.0 < tally.rows["merge or crossing"][0][1] < 5.0  # d [m]: close, not touching
+
+
+def test_an_oncoming_car_on_the_same_arm_is_counted_as_such(params):
+    """A CAV on arm 0's left entry lane and an HDV leaving on its left exit lane, abreast
+    (4 m centre to centre, opposite ways): flagged, and counted as one arm's pair."""
+    geo = params.geometry
+    st = WorldState.empty(2)
+    s_entry = 30.0
+    place(st, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=3, lane=0, s=s_entry, speed=3.0,
+          is_cav=True, agent=0)
+    s_exit = geo.seg[seg_id(EXIT_LINE, 0, 0), SEG_LEN] - s_entry  # the same distance out
+    place(st, 1, params, stage=EXIT_LINE, arm_in=2, arm_out=0, lane=0, s=s_exit, speed=5.0,
+          is_cav=False)
+    assert st.f[F_X, 0] == pytest.approx(st.f[F_X, 1])
+    assert abs(st.f[F_Y, 0] - st.f[F_Y, 1]) == pytest.approx(4.0)
+    tally = NoSafePairTally()
+    tally.add(Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
+                       np.zeros(2, dtype=bool)), {"cav_0": False})
+    assert tally.crossing_stages == {("entry line", "exit line", "="): 1}
