@@ -1,4 +1,4 @@
-"""Replay one episode of a run and print how its traffic moves, to find where it jams.
+"""Replay episodes of a run and print how their traffic moves, to find where they jam.
 
 Example (the near-capacity jam of ``mcts-d8-hv``, README "A value for the speed after the
 horizon")::
@@ -8,8 +8,10 @@ horizon")::
 
 Episode ``--episode`` of a run seeded ``--seed`` is the one the benchmark and
 ``scripts/simulate.py`` run at that index: the env reset with ``episode_seed(seed, episode)``
-and the planner with ``planner_seed`` of it. ``--override KEY=VALUE`` sets a scenario or model
-field as the benchmark's ``--override`` does; ``--option KEY=VALUE`` a field of the planner
+and the planner with ``planner_seed`` of it. ``--episode`` may be repeated: the episodes are
+replayed in turn, each with its own lines, and the tables below are over all of them.
+``--override KEY=VALUE`` sets a scenario or model field as the benchmark's ``--override``
+does; ``--option KEY=VALUE`` a field of the planner
 (``planners.make(name, KEY=VALUE)``). Every ``--every`` seconds of simulated time it prints one
 line: the time [s], the vehicles on the road, how many of them stand (below 0.1 m/s), and
 how many have exited and collided so far.
@@ -86,11 +88,11 @@ class StageTally:
 
     def __init__(self) -> None:
         self.sums = np.zeros((5, len(STAGES)))
-        self.cavs: set[str] = set()
-        """The agents seen on the road so far."""
+        self.cavs: set[tuple[int, str]] = set()
+        """The ``(episode, agent)`` seen on the road so far."""
 
-    def add(self, snapshot: Snapshot, safe: dict[str, bool] | None) -> None:
-        """Count the step that starts from ``snapshot``.
+    def add(self, snapshot: Snapshot, safe: dict[str, bool] | None, episode: int = 0) -> None:
+        """Count the step that starts from ``snapshot`` of episode ``episode``.
 
         ``safe``: the planner's verdict per agent for that step (``None``: not reported).
         """
@@ -99,7 +101,7 @@ class StageTally:
             slot = snapshot.slot(agent)
             if w.i[I_STATUS, slot] != ACTIVE or w.i[I_IS_CAV, slot] != 1:
                 continue
-            self.cavs.add(agent)
+            self.cavs.add((episode, agent))
             k = STAGE_ROW[int(w.i[I_STAGE, slot])]
             v = float(w.f[F_V, slot])
             self.sums[:3, k] += (1.0, float(v < STANDING), v)
@@ -214,7 +216,8 @@ def main(argv: list[str] | None = None) -> None:
                         help=f"one of {planners.names()}, or NAME+shield for any of them")
     parser.add_argument("--scenario", default="case2", choices=sorted(PRESETS))
     parser.add_argument("--seed", type=int, default=0, help="the run's seed")
-    parser.add_argument("--episode", type=int, default=0, help="the episode's index in the run")
+    parser.add_argument("--episode", type=int, action="append",
+                        help="the episode's index in the run (default 0), repeatable")
     parser.add_argument("--until", type=float, default=float("inf"),
                         help="stop at this simulated time [s] (default: the episode's end)")
     parser.add_argument("--every", type=float, default=10.0,
@@ -240,25 +243,29 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(str(err)) from err
     except TypeError as err:  # a planner factory that does not take an --option
         raise SystemExit(f"--option: {err}") from err
-    seed = episode_seed(args.seed, args.episode)
-    planner.reset(planner_seed(seed))
-    observations, _ = env.reset(seed=seed)
-    print("      t road stand exit coll", flush=True)
-    next_line = 0.0
+    episodes = args.episode or [0]
     tally = StageTally()
     pairs = NoSafePairTally()
-    while env.agents and env.world.t < args.until - 1e-9:
-        if env.world.t >= next_line - 1e-9:
-            print(traffic_line(env), flush=True)
-            next_line += args.every
-        snapshot = env.snapshot()
-        actions = planner.act(observations, snapshot)
-        if args.stages:
-            tally.add(snapshot, getattr(planner, "last_safe", None))
-        if args.no_safe_pairs:
-            pairs.add(snapshot, getattr(planner, "last_safe", None))
-        observations, *_ = env.step(actions)
-    print(traffic_line(env), flush=True)
+    for episode in episodes:
+        seed = episode_seed(args.seed, episode)
+        planner.reset(planner_seed(seed))
+        observations, _ = env.reset(seed=seed)
+        if len(episodes) > 1:
+            print(f"episode {episode}", flush=True)
+        print("      t road stand exit coll", flush=True)
+        next_line = 0.0
+        while env.agents and env.world.t < args.until - 1e-9:
+            if env.world.t >= next_line - 1e-9:
+                print(traffic_line(env), flush=True)
+                next_line += args.every
+            snapshot = env.snapshot()
+            actions = planner.act(observations, snapshot)
+            if args.stages:
+                tally.add(snapshot, getattr(planner, "last_safe", None), episode)
+            if args.no_safe_pairs:
+                pairs.add(snapshot, getattr(planner, "last_safe", None))
+            observations, *_ = env.step(actions)
+        print(traffic_line(env), flush=True)
     if args.stages:
         print("\n".join(tally.lines(params.dynamics.dt)), flush=True)
     if args.no_safe_pairs:

@@ -144,3 +144,16 @@ def test_an_oncoming_car_on_the_same_arm_is_counted_as_such(params):
     tally.add(Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
                        np.zeros(2, dtype=bool)), {"cav_0": False})
     assert tally.crossing_stages == {("entry line", "exit line", "="): 1}
+
+
+def test_repeated_episodes_are_tallied_together_per_cav(capsys):
+    """Two Case 1 episodes of 1 s: each prints its own lines; the stage table counts the
+    eight CAVs of both (an agent name of one episode is not the same CAV in the next), so
+    each of the two starting stages still has 0.5 s per CAV."""
+    main(["--scenario", "case1", "--until", "1.0", "--every", "1.0", "--episode", "0",
+          "--episode", "3", "--stages"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line for line in lines if line.startswith("episode")] == ["episode 0", "episode 3"]
+    table = lines[lines.index("stage       s/CAV stand%  m/s nosafe%") + 1:]
+    cells = {row.rsplit(maxsplit=4)[0]: row.rsplit(maxsplit=4)[1] for row in table}
+    assert cells["entry line"] == cells["ring"] == "0.5"
