@@ -36,7 +36,7 @@ from the prediction of the held action, the yield rule or the road boundary). Pe
 decisions, their share, the share whose other vehicle is an HDV, and the medians of the
 pair's distance and safe distance [m]; under ``merge or crossing``, the stages of the CAV
 and of the other vehicle (and, when both are off the ring, whether on one arm, ``=``, or
-two, ``x``), most frequent first.
+two, ``x``), most frequent first, after the total of the pairs on one arm.
 """
 
 from __future__ import annotations
@@ -193,6 +193,9 @@ class NoSafePairTally:
             out.append(f"{kind:<19} {len(rows):9d} {100.0 * len(rows) / total:6.1f} "
                        f"{hdv:5.1f} {d:4.1f} {d_safe:9.1f}")
             if kind == "merge or crossing":
+                one_arm = sum(n for (_, _, arms), n in self.crossing_stages.items()
+                              if arms == "=")
+                out.append(f"  on one arm (=)    {one_arm:9d} {100.0 * one_arm / total:6.1f}")
                 out += [f"  {mine} / {other} {arms:<1} {n:{24 - len(mine) - len(other)}d} "
                         f"{100.0 * n / total:6.1f}"
                         for (mine, other, arms), n in self.crossing_stages.most_common()]

@@ -124,6 +124,7 @@ def test_a_merging_pair_is_counted_with_its_stages(params):
     assert len(tally.rows["merge or crossing"]) == 1
     assert tally.crossing_stages == {("entry arc", "ring", ""): 1}
     assert "  entry arc / ring             1  100.0" in tally.lines()
+    assert "  on one arm (=)            0    0.0" in tally.lines()
     assert 0.0 < tally.rows["merge or crossing"][0][1] < 5.0  # d [m]: close, not touching
 
 
@@ -144,6 +145,7 @@ def test_an_oncoming_car_on_the_same_arm_is_counted_as_such(params):
     tally.add(Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
                        np.zeros(2, dtype=bool)), {"cav_0": False})
     assert tally.crossing_stages == {("entry line", "exit line", "="): 1}
+    assert "  on one arm (=)            1  100.0" in tally.lines()
 
 
 def test_repeated_episodes_are_tallied_together_per_cav(capsys):
