@@ -141,9 +141,16 @@ def test_an_oncoming_car_on_the_same_arm_is_counted_as_such(params):
           is_cav=False)
     assert st.f[F_X, 0] == pytest.approx(st.f[F_X, 1])
     assert abs(st.f[F_Y, 0] - st.f[F_Y, 1]) == pytest.approx(4.0)
+    snap = Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
+                    np.zeros(2, dtype=bool))
+    report = assess(snap)
+    # Table II: max(d_min, 0.5 s x 2 m/s) (1 + 0.5 x 2 / 6) (1 + 0.5 pi / pi), one lane index,
+    # no zone; the sides 4 - 1.8 m apart.
+    assert report.d[0] == pytest.approx(2.2)
+    assert report.d_safe[0] == pytest.approx(2.0 * (1.0 + 0.5 * 2.0 / 6.0) * 1.5)  # 3.5 m
+    assert report.q[0] > report.threshold[0]
     tally = NoSafePairTally()
-    tally.add(Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
-                       np.zeros(2, dtype=bool)), {"cav_0": False})
+    tally.add(snap, {"cav_0": False})
     assert tally.crossing_stages == {("entry line", "exit line", "="): 1}
     assert "  on one arm (=)            1  100.0" in tally.lines()
 
