@@ -27,8 +27,9 @@ episode (README "Near capacity on the fixed world: where the MCTS's CAVs lose ti
         --override flow=720 --stages
 
 With ``--no-safe-pairs`` (for such a planner) it then prints, for the CAV decisions with no
-safe action, which pair the world's safety assessment (``safety.assess`` of the state the
-decision starts from) finds riskiest for that CAV, by its kind: ``same lane`` (one lane of
+safe action, which pair the safety assessment of what the planner was given
+(``safety.assess`` of the decision's snapshot: the planner's view, not the hidden world)
+finds riskiest for that CAV, by its kind: ``same lane`` (one lane of
 one section: the ring, or one arm's entry line and arc, or its exit arc and line),
 ``parallel lanes`` (the two lanes of one section), ``merge or crossing`` (any other pair), or
 ``none over threshold`` (no pair of the CAV's risk over its threshold now: the verdict came
