@@ -90,12 +90,13 @@ from roundabout_env.rewards import (
 )
 from roundabout_env.safety.params import S_W1_CC, S_W1_CH, nominal_kernel, safety_vector
 from roundabout_env.safety.risk import (
+    SIDE_NONE,
     c2b_penalty_one,
     instantaneous_risk_one,
-    on_parallel_lanes,
-    parallel_safe_distance_one,
     safe_distance_one,
     shared_zones_one,
+    side_by_side,
+    side_gap_d_safe,
     zone_mask_one,
 )
 from roundabout_env.shapes import corners_distance, rect_corners
@@ -222,8 +223,9 @@ def _pair_risks(fs: np.ndarray, ins: np.ndarray, players: np.ndarray, conflicts:
             if masks[j] < 0:
                 masks[j] = zone_mask_one(fs[F_X, j], fs[F_Y, j], conflicts, sp)
             dv = fs[F_V, i] - fs[F_V, j]
-            if on_parallel_lanes(ins, i, j, sp):
-                ds = parallel_safe_distance_one(fs[F_PHI, i] - fs[F_PHI, j], sp)
+            side = side_by_side(ins, i, j, sp)
+            if side != SIDE_NONE:
+                ds = side_gap_d_safe(side, fs[F_PHI, i], fs[F_PHI, j], sp)
             else:
                 ds = safe_distance_one(dv, wrap_pi(fs[F_PSI, i] - fs[F_PSI, j]),
                                        ins[I_LANE, i] - ins[I_LANE, j],

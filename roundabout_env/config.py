@@ -434,6 +434,17 @@ class SafetyConfig:
     the ``d_safe`` of Table II, under which two cars abreast in the two ring lanes (a 2.2 m
     side gap) are always a violation (``docs/design.md``, "Departures from the printed
     paper") [m]."""
+    opposite_lane_d_safe: float = 0.0
+    """``d_safe`` of a pair on one arm's entry and exit: one vehicle on the arm's entry line or
+    entry arc, the other on its exit arc or exit line, in any lanes. The two run side by
+    side in opposite directions and their paths never meet (on the default road the centre
+    lines of an arm's entry and exit lanes are at least one lane width, 4 m, apart). Times
+    the heading factor with ``|phi_i + phi_j|`` (with ``phi`` relative to each one's own
+    lane, both turning left closes their gap); no speed, lane or zone factor. Applied like
+    ``parallel_lane_d_safe``, at each predicted step at which the prediction has the pair
+    there. 0 (the default, the paper): Table II's ``d_safe``, whose heading factor counts
+    the opposite headings as a difference of pi (``docs/design.md``, "Departures from the
+    printed paper") [m]."""
     w1_cc: float = 0.8
     """C2C weight of ``r_inst`` (``= q_th_cc``; see the class docstring) [-]."""
     w2_cc: float = 3.5
@@ -473,7 +484,8 @@ class SafetyConfig:
         positive(self, "d_min", "v_ref", "zone_radius", "q_th_cc", "q_th_ch", "c2b_min",
                  "c2b_safe", "sigma_v")
         non_negative(self, "kappa_v", "beta_v", "beta_phi", "beta_l", "parallel_lane_d_safe",
-                     "w1_cc", "w2_cc", "w1_ch", "w2_ch", "w3_ch", "beta_c2b")
+                     "opposite_lane_d_safe", "w1_cc", "w2_cc", "w1_ch", "w2_ch", "w3_ch",
+                     "beta_c2b")
         for name in ("horizon", "ch_samples"):
             value = getattr(self, name)
             require(isinstance(value, int) and not isinstance(value, bool) and value >= 1,

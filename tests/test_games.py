@@ -32,13 +32,14 @@ from roundabout_env.rewards import (
 )
 from roundabout_env.safety.params import safety_vector
 from roundabout_env.safety.risk import (
+    SIDE_NONE,
     c2b_distance,
     c2b_penalty,
     instantaneous_risk,
-    on_parallel_lanes,
     pair_distance,
-    parallel_safe_distance_one,
     safe_distance,
+    side_by_side,
+    side_gap_d_safe,
     zone_count,
 )
 from roundabout_env.state import (
@@ -104,8 +105,9 @@ def reference_payoffs(snap: Snapshot, slots: np.ndarray, accel: np.ndarray, lc: 
                 ds = safe_distance(f[F_V, col[0]], f[F_V, col[1]], f[F_PSI, col[0]],
                                    f[F_PSI, col[1]], i[I_LANE, col[0]].astype(float),
                                    i[I_LANE, col[1]].astype(float), zones, params)
-                if on_parallel_lanes(i, a, b, sp):
-                    ds = np.array([parallel_safe_distance_one(f[F_PHI, a] - f[F_PHI, b], sp)])
+                side = side_by_side(i, a, b, sp)
+                if side != SIDE_NONE:
+                    ds = np.array([side_gap_d_safe(side, f[F_PHI, a], f[F_PHI, b], sp)])
                     if parallel is not None:
                         parallel.append((a, b))
                 centre = math.hypot(f[F_X, a] - f[F_X, b], f[F_Y, a] - f[F_Y, b])

@@ -9,7 +9,18 @@ from hypothesis import strategies as st
 import roundabout_env
 from roundabout_env.config import apply_overrides
 from roundabout_env.dynamics import Controls, step
-from roundabout_env.geometry import CF_X, CF_Y, ENTRY_ARC, ENTRY_LINE, EXIT_ARC, EXIT_LINE, RING
+from roundabout_env.geometry import (
+    CF_X,
+    CF_Y,
+    ENTRY_ARC,
+    ENTRY_LINE,
+    EXIT_ARC,
+    EXIT_LINE,
+    RING,
+    SEG_LEN,
+    seg_id,
+    seg_pose,
+)
 from roundabout_env.hdv import exit_proximity
 from roundabout_env.safety import (
     FAIL_C2B,
@@ -33,7 +44,7 @@ from roundabout_env.safety import (
     zone_count,
 )
 from roundabout_env.safety.params import S_PAR_D_SAFE, safety_vector
-from roundabout_env.safety.risk import on_parallel_lanes
+from roundabout_env.safety.risk import SIDE_NONE, SIDE_OPPOSITE, SIDE_PARALLEL, side_by_side
 from roundabout_env.scenarios import initial_state, make_params
 from roundabout_env.state import (
     EXITED,
@@ -452,16 +463,20 @@ def test_assess_cav_next_to_hdv():
 PARALLEL = apply_overrides(P, {"parallel_lane_d_safe": 1.0})
 
 
-def test_on_parallel_lanes_is_the_two_lanes_of_one_section():
+def side(a, b, params=PARALLEL):
+    """:func:`side_by_side` of two vehicles ``a, b``: (stage, arm_in, arm_out, lane) each."""
+    w = WorldState.empty(2)
+    for v, (stage, arm_in, arm_out, lane) in enumerate((a, b)):
+        place(w, v, P, stage=stage, arm_in=arm_in, arm_out=arm_out, lane=lane, s=2.0,
+              speed=5.0, is_cav=v == 0, agent=0 if v == 0 else -1)
+    return side_by_side(w.i, 0, 1, safety_vector(params))
+
+
+def test_side_by_side_parallel_is_the_two_lanes_of_one_section():
     sp = safety_vector(PARALLEL)
 
     def parallel(a, b, params=PARALLEL):
-        """``a, b``: (stage, arm_in, arm_out, lane) of two vehicles."""
-        w = WorldState.empty(2)
-        for v, (stage, arm_in, arm_out, lane) in enumerate((a, b)):
-            place(w, v, P, stage=stage, arm_in=arm_in, arm_out=arm_out, lane=lane, s=2.0,
-                  speed=5.0, is_cav=v == 0, agent=0 if v == 0 else -1)
-        return on_parallel_lanes(w.i, 0, 1, safety_vector(params))
+        return side(a, b, params) == SIDE_PARALLEL
 
     assert parallel((RING, 0, 2, 0), (RING, 1, 3, 1))  # any two on the two ring lanes
     assert not parallel((RING, 0, 2, 0), (RING, 1, 3, 1), P)  # the option off
@@ -504,7 +519,7 @@ def test_parallel_lane_d_safe_holds_only_while_the_prediction_keeps_them_paralle
               agent=0 if v == 0 else -1)
     sp = safety_vector(PARALLEL)
     fp, ip = predict_nominal(w, PARALLEL)
-    kinds = [on_parallel_lanes(ip[k], 0, 1, sp) for k in range(fp.shape[0])]
+    kinds = [side_by_side(ip[k], 0, 1, sp) == SIDE_PARALLEL for k in range(fp.shape[0])]
     assert kinds[0] and not kinds[-1]
     f = w.f
     nz = zone_count(f[F_X, [0]], f[F_Y, [0]], f[F_X, [1]], f[F_Y, [1]], PARALLEL)
@@ -519,6 +534,77 @@ def test_parallel_lane_d_safe_holds_only_while_the_prediction_keeps_them_paralle
     assert rep.d_safe[0] == pytest.approx(1.0)
     assert rep.r_temp[0] == pytest.approx(want / (fp.shape[0] - 1), rel=1e-12)
     assert rep.r_temp[0] > 0.0  # the exiting HDV is within the Table II d_safe
+
+
+OPPOSITE = apply_overrides(P, {"opposite_lane_d_safe": 1.0})
+
+
+def test_side_by_side_opposite_is_one_arms_entry_and_exit():
+    for entry in (ENTRY_LINE, ENTRY_ARC):
+        for leave in (EXIT_ARC, EXIT_LINE):
+            for lanes in ((0, 0), (0, 1), (1, 0)):
+                a = (entry, 1, 3, lanes[0])
+                b = (leave, 2, 1, lanes[1])  # leaving on arm 1, where the first enters
+                assert side(a, b, OPPOSITE) == side(b, a, OPPOSITE) == SIDE_OPPOSITE
+                assert side(a, b, PARALLEL) == SIDE_NONE  # the other option only
+                assert side(a, (leave, 1, 2, lanes[1]), OPPOSITE) == SIDE_NONE  # two arms
+    assert side((ENTRY_LINE, 1, 3, 0), (ENTRY_LINE, 1, 2, 1), OPPOSITE) == SIDE_NONE
+    assert side((EXIT_LINE, 0, 1, 0), (EXIT_LINE, 2, 1, 1), OPPOSITE) == SIDE_NONE
+    assert side((RING, 0, 1, 0), (EXIT_ARC, 2, 1, 0), OPPOSITE) == SIDE_NONE
+    both = apply_overrides(OPPOSITE, {"parallel_lane_d_safe": 1.0})
+    assert side((ENTRY_LINE, 1, 3, 0), (ENTRY_LINE, 1, 2, 1), both) == SIDE_PARALLEL
+    assert side((ENTRY_LINE, 1, 3, 0), (EXIT_LINE, 3, 1, 0), both) == SIDE_OPPOSITE
+
+
+def test_an_arms_entry_and_exit_centre_lines_are_a_lane_width_apart():
+    # The premise of opposite_lane_d_safe: the paths of a car entering and one leaving an
+    # arm never meet; on the default road they come no closer than one lane width.
+    geo = P.geometry
+    for arm in range(4):
+        for lane_in in range(2):
+            for lane_out in range(2):
+                entering = np.concatenate([_centre_line(geo.seg, seg_id(stage, arm, lane_in))
+                                           for stage in (ENTRY_LINE, ENTRY_ARC)])
+                leaving = np.concatenate([_centre_line(geo.seg, seg_id(stage, arm, lane_out))
+                                          for stage in (EXIT_ARC, EXIT_LINE)])
+                gap = np.hypot(*(entering[:, None, :] - leaving[None, :, :]).T).min()
+                assert gap >= P.road.lane_width * (1 + lane_in + lane_out) - 1e-6
+
+
+def _centre_line(seg, sid, n=300):
+    """``[n, 2]`` points along a segment's centre line [m]."""
+    return np.array([seg_pose(seg, sid, s, 0.0)[:2]
+                     for s in np.linspace(0.0, seg[sid, SEG_LEN], n)])
+
+
+def test_assess_cav_entering_beside_hdv_leaving_with_opposite_lane_d_safe():
+    # A CAV on arm 0's left entry lane at 3 m/s beside an HDV on its left exit lane at 5 m/s
+    # (4 m centre to centre, 2.2 m side gap): Table II's d_safe is 2 (1 + 0.5 x 2 / 6) x 1.5
+    # = 3.5 m (the opposite headings a difference of pi), the option's 1 m.
+    def pair(params, phi_cav=0.0, phi_hdv=0.0):
+        w = WorldState.empty(2)
+        place(w, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=3, lane=0, s=30.0,
+              speed=3.0, is_cav=True, agent=0)
+        s_exit = params.geometry.seg[seg_id(EXIT_LINE, 0, 0), SEG_LEN] - 30.0
+        place(w, 1, params, stage=EXIT_LINE, arm_in=2, arm_out=0, lane=0, s=s_exit,
+              speed=5.0, is_cav=False)
+        w.f[F_PHI, 0] = phi_cav
+        w.f[F_PHI, 1] = phi_hdv
+        return assess(w, params)
+
+    table = pair(P)
+    assert table.d[0] == pytest.approx(2.2)
+    assert table.d_safe[0] == pytest.approx(3.5)
+    assert table.failures(0) == ("ch",)
+    rep = pair(OPPOSITE)
+    assert rep.d[0] == pytest.approx(2.2)
+    assert rep.d_safe[0] == pytest.approx(1.0)
+    assert rep.r_inst[0] == pytest.approx(math.exp((1.0 - 2.2) / 1.0) * (1.0 + 2.0 / 10.0))
+    assert rep.failures(0) == ()
+    # Both turned 0.1 rad left, towards each other: the heading factor; one left and one
+    # right, both the same way in the world: none.
+    assert pair(OPPOSITE, 0.1, 0.1).d_safe[0] == pytest.approx(1.0 + 0.5 * 0.2 / math.pi)
+    assert pair(OPPOSITE, 0.1, -0.1).d_safe[0] == pytest.approx(1.0)
 
 
 def test_assess_cav_near_the_edge():

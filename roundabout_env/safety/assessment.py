@@ -8,10 +8,11 @@
   ``r_inst`` (eq. eq:risk_inst) now; ``R_T`` (eq. eq:risk_temp) over the nominal prediction
   of steps ``1 .. T`` (``T = SafetyConfig.horizon``) with the pair's current ``d_safe``;
   ``C_ih`` (eq. colli_prob_roundabout) as the largest one-step collision probability over
-  the horizon, for C2H pairs; with ``SafetyConfig.parallel_lane_d_safe > 0`` a pair on
-  parallel lanes (:func:`~roundabout_env.safety.risk.on_parallel_lanes`) gets the
-  parallel-lane ``d_safe`` instead, now and at each predicted step at which the prediction
-  has it on parallel lanes (the Table II one of its current values at the others);
+  the horizon, for C2H pairs; with ``SafetyConfig.parallel_lane_d_safe`` or
+  ``opposite_lane_d_safe > 0`` a pair side by side
+  (:func:`~roundabout_env.safety.risk.side_by_side`) gets the side-gap ``d_safe`` instead,
+  now and at each predicted step at which the prediction has it side by side (the Table II
+  one of its current values at the others);
   ``Q`` (eqs. qc2c, qc2h); a pair is violated when ``Q > Q_th`` (``q_th_cc`` or
   ``q_th_ch``);
 * per vehicle, the C2B distance ``d_c2b`` and penalty ``phi_c2b`` (eq. dc2b);
@@ -53,6 +54,7 @@ from roundabout_env.safety.params import (
     S_C2B_MIN,
     S_DT,
     S_LEN,
+    S_OPP_D_SAFE,
     S_PAR_D_SAFE,
     S_QTH_CC,
     S_QTH_CH,
@@ -90,13 +92,14 @@ from roundabout_env.safety.report import (
     SafetyReport,
 )
 from roundabout_env.safety.risk import (
+    SIDE_NONE,
     c2b_penalty_one,
     instantaneous_risk_one,
-    on_parallel_lanes,
-    parallel_safe_distance_one,
     rho_one,
     safe_distance_one,
     shared_zones_one,
+    side_by_side,
+    side_gap_d_safe,
     zone_mask_one,
 )
 from roundabout_env.shapes import corners_distance, rect_corners
@@ -207,7 +210,7 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
     for v in range(n_v):
         if ins[I_STATUS, v] == ACTIVE:
             masks[v] = zone_mask_one(fs[F_X, v], fs[F_Y, v], conflicts, sp)
-    parallel_on = sp[S_PAR_D_SAFE] > 0.0
+    side_on = sp[S_PAR_D_SAFE] > 0.0 or sp[S_OPP_D_SAFE] > 0.0
 
     for p in range(idx.shape[1]):
         i = idx[0, p]
@@ -219,16 +222,20 @@ def _pair_rows(fs: np.ndarray, ins: np.ndarray, fpred: np.ndarray, ipred: np.nda
         ds_table = safe_distance_one(dv, wrap_pi(fs[F_PSI, i] - fs[F_PSI, j]),
                                      ins[I_LANE, i] - ins[I_LANE, j],
                                      shared_zones_one(masks[i], masks[j]), sp)
-        ds_parallel = parallel_safe_distance_one(fs[F_PHI, i] - fs[F_PHI, j], sp)
-        ds = ds_parallel if on_parallel_lanes(ins, i, j, sp) else ds_table
+        side = side_by_side(ins, i, j, sp)
+        ds = side_gap_d_safe(side, fs[F_PHI, i], fs[F_PHI, j], sp) if side != SIDE_NONE \
+            else ds_table
         r_inst = instantaneous_risk_one(d0, ds, dv, sp[S_V_MAX])
         acc = 0.0
         c_max = 0.0
         for k in range(1, horizon + 1):
             if ipred[k, I_STATUS, i] == EXITED or ipred[k, I_STATUS, j] == EXITED:
                 continue
-            ds_k = ds_parallel if parallel_on and on_parallel_lanes(ipred[k], i, j, sp) \
-                else ds_table
+            ds_k = ds_table
+            if side_on:
+                side_k = side_by_side(ipred[k], i, j, sp)
+                if side_k != SIDE_NONE:
+                    ds_k = side_gap_d_safe(side_k, fs[F_PHI, i], fs[F_PHI, j], sp)
             margin = CUT_SIGMAS * s_bound[k] if ch else 0.0
             dx = fpred[k, F_X, i] - fpred[k, F_X, j]
             dy = fpred[k, F_Y, i] - fpred[k, F_Y, j]

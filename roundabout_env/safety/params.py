@@ -28,13 +28,13 @@ _NAMES = (
     "w1_cc", "w2_cc", "w1_ch", "w2_ch", "w3_ch", "q_th_cc", "q_th_ch", "beta_c2b", "c2b_min",
     "c2b_safe", "sigma_v", "exit_gain", "exit_sigma", "dt", "length", "width", "r_island",
     "r_outer", "ring_radius_0", "ring_radius_1", "v_nominal", "deterministic", "zone_factor",
-    "parallel_lane_d_safe", "cov_at", "cov_steps", "exit_at",
+    "parallel_lane_d_safe", "opposite_lane_d_safe", "cov_at", "cov_steps", "exit_at",
 )
 S_D_MIN, S_KAPPA_V, S_BETA_V, S_BETA_PHI, S_BETA_L, S_V_REF, S_V_MAX, S_ZONE_R, S_W1_CC, \
     S_W2_CC, S_W1_CH, S_W2_CH, S_W3_CH, S_QTH_CC, S_QTH_CH, S_BETA_C2B, S_C2B_MIN, \
     S_C2B_SAFE, S_SIG_V, S_EXIT_GAIN, S_EXIT_SIGMA, S_DT, S_LEN, S_WID, S_R_ISLAND, \
     S_R_OUTER, S_RING_R0, S_RING_R1, S_V_NOM, S_DETERMINISTIC, S_ZONE_ON, S_PAR_D_SAFE, \
-    S_COV_AT, S_COV_N, S_EXIT_AT = range(len(_NAMES))
+    S_OPP_D_SAFE, S_COV_AT, S_COV_N, S_EXIT_AT = range(len(_NAMES))
 S_GH_N = len(_NAMES)  # number K of Gauss-Hermite nodes (``ch_samples``)
 S_GH = S_GH_N + 1  # K nodes x_k, then K weights w_k: E[f(X)] ~ sum_k w_k f(x_k), X ~ N(0, 1)
 # From index ``S_COV_AT`` on: one covariance block per lane (:func:`covariance_tables`); from

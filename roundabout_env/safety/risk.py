@@ -12,9 +12,10 @@ is in a zone when its centre is. ``alpha_z = 1 + (number of zones both vehicles 
 discs of an arm's two merges overlap, so a pair between them counts both. With
 ``SafetyConfig.zone_factor = False`` no vehicle is in any zone (``alpha_z = 1``).
 
-Parallel lanes (an option, off by default): with ``SafetyConfig.parallel_lane_d_safe > 0``
-two vehicles in the two lanes of one section (:func:`on_parallel_lanes`) get
-:func:`parallel_safe_distance_one` in place of Table II's ``d_safe``.
+Side by side (options, off by default): with ``SafetyConfig.parallel_lane_d_safe > 0`` two
+vehicles in the two lanes of one section, and with ``SafetyConfig.opposite_lane_d_safe > 0``
+one on an arm's entry and one on its exit (:func:`side_by_side`), get
+:func:`side_gap_d_safe` in place of Table II's ``d_safe``.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from roundabout_env.safety.params import (
     S_C2B_SAFE,
     S_D_MIN,
     S_KAPPA_V,
+    S_OPP_D_SAFE,
     S_PAR_D_SAFE,
     S_R_ISLAND,
     S_R_OUTER,
@@ -112,36 +114,59 @@ def safe_distance_one(dv: float, dpsi: float, dlane: float, n_zones: int,
     return base * alpha_v * alpha_phi * alpha_l * (1.0 + n_zones)
 
 
-@njit(cache=True)
-def on_parallel_lanes(ins: np.ndarray, i: int, j: int, sp: np.ndarray) -> bool:
-    """Whether vehicles ``i`` and ``j`` of ``ins [N_INT, V]`` get the parallel-lane ``d_safe``.
-
-    True when ``SafetyConfig.parallel_lane_d_safe > 0`` and the two are in different lanes of
-    one section: both on the ring, or both on the entry line (entry arc) of one arm, or on
-    the exit arc (exit line) of one arm. The two lanes of a section run side by side.
-    """
-    if sp[S_PAR_D_SAFE] <= 0.0 or ins[I_LANE, i] == ins[I_LANE, j]:
-        return False
-    stage = ins[I_STAGE, i]
-    if stage != ins[I_STAGE, j]:
-        return False
-    if stage == RING:
-        return True
-    if stage in (ENTRY_LINE, ENTRY_ARC):
-        return ins[I_ARM_IN, i] == ins[I_ARM_IN, j]
-    return ins[I_ARM_OUT, i] == ins[I_ARM_OUT, j]
+SIDE_NONE = 0
+""":func:`side_by_side`: Table II's ``d_safe``."""
+SIDE_PARALLEL = 1
+""":func:`side_by_side`: the two lanes of one section (``parallel_lane_d_safe``)."""
+SIDE_OPPOSITE = 2
+""":func:`side_by_side`: one arm's entry and exit (``opposite_lane_d_safe``)."""
 
 
 @njit(cache=True)
-def parallel_safe_distance_one(dphi: float, sp: np.ndarray) -> float:
-    """``d_safe`` of a pair on parallel lanes (``SafetyConfig.parallel_lane_d_safe``) [m].
+def side_by_side(ins: np.ndarray, i: int, j: int, sp: np.ndarray) -> int:
+    """Whether vehicles ``i`` and ``j`` of ``ins [N_INT, V]`` get a side-gap ``d_safe``.
 
-    ``parallel_lane_d_safe * (1 + beta_phi |dphi| / pi)``, ``dphi`` the difference of the
-    headings relative to the lane: on parallel lanes that is the angle at which the two
-    close or open their side gap (the world heading difference is their angular separation
-    on the ring). Their speed difference runs along the lanes and does not close the gap.
+    ``SIDE_PARALLEL`` when ``SafetyConfig.parallel_lane_d_safe > 0`` and the two are in
+    different lanes of one section: both on the ring, or both on the entry line (entry arc)
+    of one arm, or on the exit arc (exit line) of one arm; the two lanes of a section run
+    side by side. ``SIDE_OPPOSITE`` when ``SafetyConfig.opposite_lane_d_safe > 0`` and one is
+    on an arm's entry line or entry arc, the other on the same arm's exit arc or exit line,
+    in any lanes: side by side, opposite ways. ``SIDE_NONE`` otherwise.
     """
-    return sp[S_PAR_D_SAFE] * (1.0 + sp[S_BETA_PHI] * abs(dphi) / math.pi)
+    stage_i = ins[I_STAGE, i]
+    stage_j = ins[I_STAGE, j]
+    if sp[S_OPP_D_SAFE] > 0.0 and stage_i != RING and stage_j != RING:
+        entering_i = stage_i in (ENTRY_LINE, ENTRY_ARC)
+        if entering_i != (stage_j in (ENTRY_LINE, ENTRY_ARC)):
+            arm_i = ins[I_ARM_IN, i] if entering_i else ins[I_ARM_OUT, i]
+            arm_j = ins[I_ARM_OUT, j] if entering_i else ins[I_ARM_IN, j]
+            return SIDE_OPPOSITE if arm_i == arm_j else SIDE_NONE
+    if sp[S_PAR_D_SAFE] <= 0.0 or ins[I_LANE, i] == ins[I_LANE, j] or stage_i != stage_j:
+        return SIDE_NONE
+    if stage_i == RING:
+        return SIDE_PARALLEL
+    if stage_i in (ENTRY_LINE, ENTRY_ARC):
+        same_arm = ins[I_ARM_IN, i] == ins[I_ARM_IN, j]
+    else:
+        same_arm = ins[I_ARM_OUT, i] == ins[I_ARM_OUT, j]
+    return SIDE_PARALLEL if same_arm else SIDE_NONE
+
+
+@njit(cache=True)
+def side_gap_d_safe(side: int, phi_i: float, phi_j: float, sp: np.ndarray) -> float:
+    """``d_safe`` of a pair that :func:`side_by_side` finds side by side (``side``) [m].
+
+    ``SIDE_PARALLEL``: ``parallel_lane_d_safe * (1 + beta_phi |phi_i - phi_j| / pi)``;
+    ``SIDE_OPPOSITE``: ``opposite_lane_d_safe * (1 + beta_phi |phi_i + phi_j| / pi)``. ``phi``
+    is the heading relative to each one's lane [rad], so the angle in the factor is the one
+    at which the two close or open their side gap (the world heading difference is their
+    angular separation on the ring, or pi for opposite lanes; on opposite lanes each has the
+    other on its left, so both turning left closes the gap). Their speed difference runs
+    along the lanes and does not close it.
+    """
+    if side == SIDE_OPPOSITE:
+        return sp[S_OPP_D_SAFE] * (1.0 + sp[S_BETA_PHI] * abs(phi_i + phi_j) / math.pi)
+    return sp[S_PAR_D_SAFE] * (1.0 + sp[S_BETA_PHI] * abs(phi_i - phi_j) / math.pi)
 
 
 @njit(cache=True)
