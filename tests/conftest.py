@@ -5,7 +5,7 @@ from hypothesis import settings
 import roundabout_env
 from roundabout_env.actions import fill_controls
 from roundabout_env.dynamics import Controls, step, update_pose
-from roundabout_env.geometry import RING, seg_id
+from roundabout_env.geometry import ENTRY_LINE, EXIT_LINE, RING, SEG_LEN, seg_id
 from roundabout_env.routes import ring_exit_arc_length
 from roundabout_env.scenarios import make_params
 from roundabout_env.state import (
@@ -76,7 +76,18 @@ def place(st: WorldState, v: int, params, *, stage: int, arm_in: int, arm_out: i
     update_pose(st.f, st.i, geo.seg, v)
 
 
-__all__ = ["np", "place", "seg_id"]
+def place_oncoming_pair(st: WorldState, params, s_entry: float = 30.0) -> None:
+    """A CAV (slot 0, agent 0) at 3 m/s on arm 0's left entry line, ``s_entry`` [m] along
+    it, and an HDV (slot 1) leaving at 5 m/s abreast of it on arm 0's left exit line: their
+    centre lines 4 m apart, opposite ways."""
+    place(st, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=3, lane=0, s=s_entry, speed=3.0,
+          is_cav=True, agent=0)
+    s_exit = params.geometry.seg[seg_id(EXIT_LINE, 0, 0), SEG_LEN] - s_entry
+    place(st, 1, params, stage=EXIT_LINE, arm_in=2, arm_out=0, lane=0, s=s_exit, speed=5.0,
+          is_cav=False)
+
+
+__all__ = ["np", "place", "place_oncoming_pair", "seg_id"]
 
 
 def run_planner_steps(planner, action_type="discrete", steps=25, seed=2):

@@ -73,6 +73,26 @@ def test_arm_zero_layout():
         assert math.isclose(math.hypot(row[CF_X], row[CF_Y]), 24.0)
 
 
+def test_an_arms_entry_and_exit_centre_lines_are_a_lane_width_apart():
+    # The premise of SafetyConfig.opposite_lane_d_safe: the paths of a car entering and one
+    # leaving an arm never meet; on the default road they come no closer than a lane width.
+    for arm in range(N_ARMS):
+        for lane_in in range(2):
+            for lane_out in range(2):
+                entering = np.concatenate([_centre_line(seg_id(stage, arm, lane_in))
+                                           for stage in (ENTRY_LINE, ENTRY_ARC)])
+                leaving = np.concatenate([_centre_line(seg_id(stage, arm, lane_out))
+                                          for stage in (EXIT_ARC, EXIT_LINE)])
+                gap = np.hypot(*(entering[:, None, :] - leaving[None, :, :]).T).min()
+                assert gap >= GEO.lane_width * (1 + lane_in + lane_out) - 1e-6
+
+
+def _centre_line(sid, n=300):
+    """``[n, 2]`` points along the centre line of segment ``sid`` of ``GEO`` [m]."""
+    return np.array([seg_pose(GEO.seg, sid, s, 0.0)[:2]
+                     for s in np.linspace(0.0, GEO.seg[sid, SEG_LEN], n)])
+
+
 def test_centrelines_are_drivable_with_hand_clearances():
     # Inner lane centre: side 1.1 m from the island (the side, not the corner, is nearest).
     x, y, h = seg_pose(GEO.seg, 0, 10.0, 0.0)

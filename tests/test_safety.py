@@ -2,25 +2,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import place
+from conftest import place, place_oncoming_pair
 from hypothesis import given
 from hypothesis import strategies as st
 
 import roundabout_env
 from roundabout_env.config import apply_overrides
 from roundabout_env.dynamics import Controls, step
-from roundabout_env.geometry import (
-    CF_X,
-    CF_Y,
-    ENTRY_ARC,
-    ENTRY_LINE,
-    EXIT_ARC,
-    EXIT_LINE,
-    RING,
-    SEG_LEN,
-    seg_id,
-    seg_pose,
-)
+from roundabout_env.geometry import CF_X, CF_Y, ENTRY_ARC, ENTRY_LINE, EXIT_ARC, EXIT_LINE, RING
 from roundabout_env.hdv import exit_proximity
 from roundabout_env.safety import (
     FAIL_C2B,
@@ -556,38 +545,13 @@ def test_side_by_side_opposite_is_one_arms_entry_and_exit():
     assert side((ENTRY_LINE, 1, 3, 0), (EXIT_LINE, 3, 1, 0), both) == SIDE_OPPOSITE
 
 
-def test_an_arms_entry_and_exit_centre_lines_are_a_lane_width_apart():
-    # The premise of opposite_lane_d_safe: the paths of a car entering and one leaving an
-    # arm never meet; on the default road they come no closer than one lane width.
-    geo = P.geometry
-    for arm in range(4):
-        for lane_in in range(2):
-            for lane_out in range(2):
-                entering = np.concatenate([_centre_line(geo.seg, seg_id(stage, arm, lane_in))
-                                           for stage in (ENTRY_LINE, ENTRY_ARC)])
-                leaving = np.concatenate([_centre_line(geo.seg, seg_id(stage, arm, lane_out))
-                                          for stage in (EXIT_ARC, EXIT_LINE)])
-                gap = np.hypot(*(entering[:, None, :] - leaving[None, :, :]).T).min()
-                assert gap >= P.road.lane_width * (1 + lane_in + lane_out) - 1e-6
-
-
-def _centre_line(seg, sid, n=300):
-    """``[n, 2]`` points along a segment's centre line [m]."""
-    return np.array([seg_pose(seg, sid, s, 0.0)[:2]
-                     for s in np.linspace(0.0, seg[sid, SEG_LEN], n)])
-
-
 def test_assess_cav_entering_beside_hdv_leaving_with_opposite_lane_d_safe():
     # A CAV on arm 0's left entry lane at 3 m/s beside an HDV on its left exit lane at 5 m/s
     # (4 m centre to centre, 2.2 m side gap): Table II's d_safe is 2 (1 + 0.5 x 2 / 6) x 1.5
     # = 3.5 m (the opposite headings a difference of pi), the option's 1 m.
     def pair(params, phi_cav=0.0, phi_hdv=0.0):
         w = WorldState.empty(2)
-        place(w, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=3, lane=0, s=30.0,
-              speed=3.0, is_cav=True, agent=0)
-        s_exit = params.geometry.seg[seg_id(EXIT_LINE, 0, 0), SEG_LEN] - 30.0
-        place(w, 1, params, stage=EXIT_LINE, arm_in=2, arm_out=0, lane=0, s=s_exit,
-              speed=5.0, is_cav=False)
+        place_oncoming_pair(w, params)
         w.f[F_PHI, 0] = phi_cav
         w.f[F_PHI, 1] = phi_hdv
         return assess(w, params)

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-from conftest import place
+from conftest import place, place_oncoming_pair
 
 from roundabout_env.env import Snapshot
-from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, EXIT_LINE, RING, SEG_LEN, seg_id
+from roundabout_env.geometry import ENTRY_ARC, ENTRY_LINE, RING, SEG_LEN, seg_id
 from roundabout_env.safety import assess
 from roundabout_env.state import F_X, F_Y, WorldState
 from scripts.trace_episode import NoSafePairTally, main, pair_kind
@@ -131,14 +131,8 @@ def test_a_merging_pair_is_counted_with_its_stages(params):
 def test_an_oncoming_car_on_the_same_arm_is_counted_as_such(params):
     """A CAV on arm 0's left entry lane and an HDV leaving on its left exit lane, abreast
     (4 m centre to centre, opposite ways): flagged, and counted as one arm's pair."""
-    geo = params.geometry
     st = WorldState.empty(2)
-    s_entry = 30.0
-    place(st, 0, params, stage=ENTRY_LINE, arm_in=0, arm_out=3, lane=0, s=s_entry, speed=3.0,
-          is_cav=True, agent=0)
-    s_exit = geo.seg[seg_id(EXIT_LINE, 0, 0), SEG_LEN] - s_entry  # the same distance out
-    place(st, 1, params, stage=EXIT_LINE, arm_in=2, arm_out=0, lane=0, s=s_exit, speed=5.0,
-          is_cav=False)
+    place_oncoming_pair(st, params)
     assert st.f[F_X, 0] == pytest.approx(st.f[F_X, 1])
     assert abs(st.f[F_Y, 0] - st.f[F_Y, 1]) == pytest.approx(4.0)
     snap = Snapshot(st.frozen(), params, ("cav_0",), np.array([0]), "discrete",
