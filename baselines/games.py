@@ -74,7 +74,7 @@ from numba import njit
 
 from baselines.idm import IdmPlanner
 from roundabout_env.actions import ACCEL_FRACTIONS, N_ACCEL, continuous_equivalent
-from roundabout_env.dynamics import lane_change_mask, step_kernel
+from roundabout_env.dynamics import lane_change_mask, step_buffers, step_kernel_into
 from roundabout_env.env import Snapshot
 from roundabout_env.geometry import boundary_edges, footprint_boundary_distance_to, wrap_pi
 from roundabout_env.kernel_params import P_DT, P_LEN, P_VMAX, P_WID
@@ -309,9 +309,14 @@ def rollout_payoffs(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
     length = kp[P_LEN]
     width = kp[P_WID]
     ring_lo, ring_hi, edges = boundary_edges(drivable, fillets)
+    buffers = step_buffers(n_v, conflicts.shape[0])
+    f = np.empty_like(fs)
+    i = np.empty_like(ins)
+    f_b = np.empty_like(fs)
+    i_b = np.empty_like(ins)
     for p in range(n_prof):
-        f = fs.copy()
-        i = ins.copy()
+        f[:] = fs
+        i[:] = ins
         cmd_a[:] = base_accel
         cmd_lc[:] = base_lc
         for a in range(n_pl):
@@ -319,10 +324,11 @@ def rollout_payoffs(fs: np.ndarray, ins: np.ndarray, t0: float, seg: np.ndarray,
             cmd_lc[players[a]] = lane_change[p, a]
         weight = 1.0
         for k in range(horizon):
-            f_b = f.copy()
-            i_b = i.copy()
-            step_kernel(f, i, t0 + k * dt, seg, merge_theta, diverge_theta, conflicts,
-                        drivable, fillets, ring_radius, kp, cmd_a, yaw, cmd_lc, keep, noise)
+            f_b[:] = f
+            i_b[:] = i
+            step_kernel_into(f, i, t0 + k * dt, seg, merge_theta, diverge_theta, conflicts,
+                             drivable, fillets, ring_radius, kp, cmd_a, yaw, cmd_lc, keep,
+                             noise, buffers)
             n_p = _pair_risks(f, i, players, conflicts, sp, kp, corners, have, masks, pi, pj,
                               pq, pk)
             for a in range(n_pl):

@@ -69,6 +69,13 @@ def regret(table: np.ndarray) -> np.ndarray:
     return gains(table).max(axis=0)
 
 
+def profile_regret(table: np.ndarray, profile: tuple[int, ...]) -> float:
+    """:func:`regret` at one profile, from its ``sum_i n_i`` deviations alone."""
+    t = np.asarray(table)
+    return float(max(t[(i, *profile[:i], slice(None), *profile[i + 1:])].max()
+                     - t[(i, *profile)] for i in range(t.shape[0])))
+
+
 def pure_equilibria(table: np.ndarray, tol: float = TOL) -> list[tuple[int, ...]]:
     """All pure Nash equilibria, in profile (C) order."""
     return [tuple(int(x) for x in p) for p in np.argwhere(regret(table) <= tol)]
@@ -129,8 +136,7 @@ def iterated_best_response(table: np.ndarray, rng: np.random.Generator, restarts
                     prof[i] = b
                     moved = True
             p = tuple(prof)
-            r = float(max(t[(i, *p[:i], slice(None), *p[i + 1:])].max() - t[(i, *p)]
-                          for i in range(n)))
+            r = profile_regret(t, p)
             if r < best_regret:
                 best_regret, best_profile = r, p
             if not moved:

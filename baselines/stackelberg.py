@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from baselines.games import Game, GameConfig, GamePlanner, make_config
-from baselines.nash import check_payoff_table, regret
+from baselines.nash import check_payoff_table, profile_regret
 from roundabout_env.dynamics import route_paths
 from roundabout_env.env import Snapshot
 from roundabout_env.geometry import RING
@@ -135,7 +135,7 @@ class StackelbergPlanner(GamePlanner):
         cfg: StackelbergConfig = self.config  # type: ignore[assignment]
         order = priority_order(self._snapshot, game, cfg.priority)
         profile = stackelberg_solution(game.table, order)
-        r = float(regret(game.table)[profile])
+        r = profile_regret(game.table, profile)
         leader = int(game.agents[order[0]].split("_")[1])
         return profile, {"leader_agent": float(leader), "regret": r,
                          "equilibrium": float(r <= 1e-9)}

@@ -7,6 +7,7 @@ import planners
 from baselines.nash import (
     NashPlanner,
     iterated_best_response,
+    profile_regret,
     pure_equilibria,
     regret,
     solve_exhaustive,
@@ -70,6 +71,14 @@ def test_matching_pennies_has_no_pure_equilibrium_least_regret_profile():
     assert stats["equilibrium"] == 0.0 and stats["regret"] == pytest.approx(2.0)
     assert brute_force_regret(table, profile) == pytest.approx(2.0)
     np.testing.assert_allclose(regret(table), 2.0)
+
+
+def test_profile_regret_is_the_tables_regret_at_that_profile_to_the_bit():
+    table = np.random.default_rng(11).normal(size=(3, 4, 2, 5))
+    full = regret(table)
+    for prof in itertools.product(range(4), range(2), range(5)):
+        assert profile_regret(table, prof) == full[prof]
+        assert profile_regret(table, prof) == pytest.approx(brute_force_regret(table, prof))
 
 
 def test_three_player_table_with_a_known_equilibrium():
