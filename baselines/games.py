@@ -38,11 +38,13 @@ IDM. A pair whose centres are farther apart than the footprint diagonal plus
 instead of the exact distance (``r_inst`` is then below ``2 exp(1 - FAR_RATIO) = 1.8e-3``).
 ``phi_c2b`` (eq. dc2b) is computed for the players with the shared boundary distance.
 
-Evaluation in batch: one jitted loop over the joint profiles calls the kernels. The full
-joint table needs ``prod_i n_i`` rollouts (``n_i`` the player's candidate actions:
-lane-change actions the env's action mask refuses are dropped, which leaves 5 actions off
-the ring and 10 on it). Measured on this shared 2-core machine (``scripts/bench_games.py``,
-2026-12-14, one core): one 10-step rollout of a Case 2 world (8 vehicles) costs a median
+Evaluation in batch: one jitted loop over the joint profiles calls the kernels (the step as
+:func:`roundabout_env.dynamics.step_kernel_into`, with one set of work arrays for the whole
+batch, as the safety prediction does). The full joint table needs ``prod_i n_i`` rollouts
+(``n_i`` the player's candidate actions: lane-change actions the env's action mask refuses
+are dropped, which leaves 5 actions off the ring and 10 on it). Measured on this shared
+2-core machine (``scripts/bench_games.py``, 2026-12-14, one core, before the shared work
+arrays): one 10-step rollout of a Case 2 world (8 vehicles) costs a median
 105-113 microseconds at load average ~5 and up to 0.5 ms at load ~11, so the full table of
 4 CAVs takes 625 rollouts when all are on entry lanes (0.07-0.10 s measured, 0.27-0.41 s
 under the heavier load) and up to ``10^4`` when all are on the ring. Above
