@@ -18,6 +18,8 @@ register("mcts", "planners.mcts:MctsPlanner")
 register("mcts-d8-belief", "planners.mcts:mcts_d8_belief")
 register("mcts-d8-hv", "planners.mcts:mcts_d8_hv")
 register("mcts-d8-hv-creep", "planners.mcts:mcts_d8_hv_creep")
+register("mcts-d8-cl", "planners.mcts:mcts_d8_cl")
+register("mcts-d8-hv-cl", "planners.mcts:mcts_d8_hv_cl")
 register("mcts-d8-decoupled", "planners.mcts:mcts_d8_decoupled")
 register("mcts-d8-decentralised", "planners.mcts:mcts_d8_decentralised")
 for _ms in (5, 10, 20, 50):  # planners.mcts.ANYTIME_BUDGETS_MS

@@ -32,6 +32,7 @@ from planners.search import (
     C_C_PW,
     C_D_MAX,
     C_E_EXP,
+    C_FALLBACK_HOLD,
     C_FALLBACK_STEPS,
     C_GAMMA,
     C_V_DES,
@@ -211,7 +212,8 @@ def _select_arm(x: int, k: int, e_exp: float, explore: bool, arms_stats: np.ndar
     risks = held_risks(x, k, actions, (arms_flags[x, k, actions] & HARD) != 0,
                        arms_stats[x, k, actions, A_RISK], others, sf, si, st, default, seg,
                        merge_theta, diverge_theta, conflicts, drivable, fillets, ring_radius, kp,
-                       sp, horizon, levels, slots, int(cfg[C_FALLBACK_STEPS]))
+                       sp, horizon, levels, slots, int(cfg[C_FALLBACK_STEPS]),
+                       int(cfg[C_FALLBACK_HOLD]))
     best = actions[least_risky(risks)]
     arms_flags[x, k, best] |= FORCED
     return best

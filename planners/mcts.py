@@ -66,6 +66,7 @@ from planners.search import (
     C_C_PW,
     C_D_MAX,
     C_E_EXP,
+    C_FALLBACK_HOLD,
     C_FALLBACK_STEPS,
     C_GAMMA,
     C_HORIZON_VALUE,
@@ -145,6 +146,9 @@ class MctsConfig:
     fallback_steps: int | None = None
     """Steps over which the fallback of an agent with no safe action scores each candidate
     held (``search.held_risk``); ``None``: ``d_max`` [-]."""
+    fallback_hold_steps: int | None = None
+    """Steps of that window for which the candidate is held, the agent's default action
+    after (``search.held_risk``); ``None``: the whole window [-]."""
     standoff_s: float | None = None
     """A CAV that has stood (below ``STANDSTILL``) with no safe action for this long takes
     its default action, unless that is ``HARD`` (``search.force_least_risky``); ``None``
@@ -173,6 +177,9 @@ class MctsConfig:
                              f"{self.horizon_value} with gamma {self.gamma}")
         if self.fallback_steps is not None and self.fallback_steps < 1:
             raise ValueError(f"fallback_steps must be >= 1 or None, got {self.fallback_steps}")
+        if self.fallback_hold_steps is not None and self.fallback_hold_steps < 1:
+            raise ValueError(f"fallback_hold_steps must be >= 1 or None, got "
+                             f"{self.fallback_hold_steps}")
         if self.standoff_s is not None and (not self.standoff_s > 0.0
                                             or self.mode == "decoupled"):
             raise ValueError(f"standoff_s must be > 0 or None, and None in the decoupled "
@@ -273,6 +280,8 @@ class MctsPlanner:
         vec[C_V_DES] = d.v_des
         vec[C_HORIZON_VALUE] = cfg.horizon_value
         vec[C_FALLBACK_STEPS] = cfg.d_max if cfg.fallback_steps is None else cfg.fallback_steps
+        vec[C_FALLBACK_HOLD] = (vec[C_FALLBACK_STEPS] if cfg.fallback_hold_steps is None
+                                else cfg.fallback_hold_steps)
         nominal = nominal_kernel(inner)
         reward = params.paper_reward
         credit = np.zeros(N_VALUE_CFG)
@@ -500,6 +509,29 @@ def mcts_d8_hv(**overrides: Any) -> MctsPlanner:
     return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
                                   fallback_steps=HV_FALLBACK_STEPS),
                        name="mcts-d8-hv", **overrides)
+
+
+CLOSED_LOOP_HOLD_STEPS = 1
+"""``MctsConfig.fallback_hold_steps`` of the registered ``-cl`` variants: the fallback scores
+each candidate taken for one step, the agent's default action after [-]."""
+
+
+def mcts_d8_cl(**overrides: Any) -> MctsPlanner:
+    """The proposed method whose fallback scores each candidate as its first step only.
+
+    An agent with no safe action takes the candidate least risky as one step followed by
+    its default action, not held over the fallback window (``MctsConfig.fallback_hold_steps``).
+    """
+    return MctsPlanner(MctsConfig(d_max=8, fallback_hold_steps=CLOSED_LOOP_HOLD_STEPS),
+                       name="mcts-d8-cl", **overrides)
+
+
+def mcts_d8_hv_cl(**overrides: Any) -> MctsPlanner:
+    """``mcts-d8-hv`` whose fallback scores each candidate as its first step only."""
+    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
+                                  fallback_steps=HV_FALLBACK_STEPS,
+                                  fallback_hold_steps=CLOSED_LOOP_HOLD_STEPS),
+                       name="mcts-d8-hv-cl", **overrides)
 
 
 STANDOFF_S = 3.0

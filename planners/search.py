@@ -110,8 +110,8 @@ from roundabout_env.state import (
 
 # Entries of the search configuration vector ``cfg``.
 (C_GAMMA, C_E_EXP, C_C_PW, C_ALPHA_PW, C_D_MAX, C_V_DES, C_HORIZON_VALUE,
- C_FALLBACK_STEPS) = range(8)
-N_CFG = 8
+ C_FALLBACK_STEPS, C_FALLBACK_HOLD) = range(9)
+N_CFG = 9
 
 # Entries of ``counts``.
 K_NODES, K_EXPANDED, K_UNSAFE, K_ITERATIONS = range(4)
@@ -637,13 +637,16 @@ def held_risk(base: int, k: int, action: int, path_actions: np.ndarray,
               seg: np.ndarray, merge_theta: np.ndarray, diverge_theta: np.ndarray,
               conflicts: np.ndarray, drivable: np.ndarray, fillets: np.ndarray,
               ring_radius: np.ndarray, kp_nominal: np.ndarray, sp: np.ndarray, horizon: int,
-              levels: np.ndarray, slots: np.ndarray, d_max: int, cutoff: float) -> float:
+              levels: np.ndarray, slots: np.ndarray, d_max: int, hold: int,
+              cutoff: float) -> float:
     """Risk of ``action`` for planned agent ``k`` over ``d_max`` steps (the fallback's score).
 
     From the state of node ``base``, ``d_max`` nominal steps (the fallback window,
-    ``MctsConfig.fallback_steps``, the horizon by default) with this action held, the
-    actions ``path_actions[:k]`` of the earlier agents held, and every other CAV on the
-    default policy; the score is the mean over the steps of the agent's risk score
+    ``MctsConfig.fallback_steps``, the horizon by default) with this action held for the
+    first ``hold`` of them (``MctsConfig.fallback_hold_steps``; ``>= d_max``: all) and the
+    agent's default action after, the actions ``path_actions[:k]`` of the earlier agents
+    held, and every other CAV on the default policy; the score is the mean over the steps
+    of the agent's risk score
     (``agent_risk``), so a crash within the window (:data:`UNSAFE_RISK`) outweighs any risk
     short of it. Infinite as soon as the
     sum so far over ``d_max`` exceeds ``cutoff`` (the scores are >= 0, so the mean would
@@ -659,6 +662,8 @@ def held_risk(base: int, k: int, action: int, path_actions: np.ndarray,
     dt = kp_nominal[P_DT]
     total = 0.0
     for m in range(d_max):
+        if m == hold:
+            actions[k] = -1
         state_rules(f, i, seg, merge_theta, diverge_theta, conflicts, drivable, fillets,
                     ring_radius, kp_nominal, levels, defaults, refusals)
         nominal_step(f, i, t, defaults, slots, actions, seg, merge_theta, diverge_theta,
@@ -685,8 +690,10 @@ def held_risks(base: int, k: int, actions: np.ndarray, hard: np.ndarray, hint: n
                diverge_theta: np.ndarray, conflicts: np.ndarray, drivable: np.ndarray,
                fillets: np.ndarray, ring_radius: np.ndarray, kp_nominal: np.ndarray,
                sp: np.ndarray, horizon: int, levels: np.ndarray, slots: np.ndarray,
-               d_max: int) -> np.ndarray:
+               d_max: int, hold: int) -> np.ndarray:
     """``[n]`` :func:`held_risk` of ``actions`` ``[n]`` (prior order) as the fallback ranks them.
+
+    ``d_max``, ``hold``: the window and the steps each action is held in it [steps].
 
     ``hard [n]``: which are ``HARD``; ``hint [n]``: a guess of the scores (the one-step
     risks), only the order of the work depends on it. What :func:`least_risky` of
@@ -709,7 +716,7 @@ def held_risks(base: int, k: int, actions: np.ndarray, hard: np.ndarray, hint: n
         risks[m] = held_risk(base, k, actions[m], path_actions, sf, si, st, default, seg,
                              merge_theta, diverge_theta, conflicts, drivable, fillets,
                              ring_radius, kp_nominal, sp, horizon, levels, slots, d_max,
-                             least * (1.0 + FALLBACK_TOLERANCE))
+                             hold, least * (1.0 + FALLBACK_TOLERANCE))
         least = min(least, risks[m])
     return risks
 
@@ -756,7 +763,8 @@ def force_least_risky(x: int, path_actions: np.ndarray, ints: np.ndarray, floats
                            (ints[T_FLAGS, kids] & HARD) != 0, floats[T_RISK, kids],
                            path_actions, sf, si, st, default, seg, merge_theta, diverge_theta,
                            conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon,
-                           levels, slots, int(cfg[C_FALLBACK_STEPS]))
+                           levels, slots, int(cfg[C_FALLBACK_STEPS]),
+                           int(cfg[C_FALLBACK_HOLD]))
         best = children[x, least_risky(risks)]
     value_node(best, ints, reward, parts, sf, si, st, default, seg, merge_theta, diverge_theta,
                conflicts, drivable, fillets, ring_radius, kp_nominal, sp, horizon, w, levels,

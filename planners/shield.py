@@ -332,7 +332,7 @@ def shield_kernel(f: np.ndarray, i: np.ndarray, t: float, slots: np.ndarray,
             risks = held_risks(0, k, fallback[:n_fb], np.zeros(n_fb, dtype=np.bool_),
                                np.zeros(n_fb), path, sf, si, st, default, seg, merge_theta,
                                diverge_theta, conflicts, drivable, fillets, ring_radius, kp, sp,
-                               horizon, levels, slots, d_max)
+                               horizon, levels, slots, d_max, d_max)
             chosen = fallback[least_risky(risks)]
             result[R_FORCED, k] = 1
         result[R_ACTION, k] = chosen

@@ -25,6 +25,7 @@ from planners.search import (
     held_risks,
     least_risky,
     loses_exit,
+    reference_action,
     soft_first,
     step_value,
 )
@@ -238,7 +239,7 @@ def test_held_risks_choose_as_the_full_scores_do():
         tree, view = planner.last_tree, planner._world
         slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
         common = (tree.sf, tree.si, tree.st, tree.default, *view.geo, view.kp_nominal,
-                  view.sp, view.horizon, view.levels, slots, 8)
+                  view.sp, view.horizon, view.levels, slots, 8, 8)
         path = np.full(slots.size, -1, dtype=np.int64)
         for k in range(min(slots.size, 3)):
             cand = tree.cand[0, :tree.ints[T_N_CAND, 0]] if k == 0 else np.arange(5, 10)
@@ -256,6 +257,36 @@ def test_held_risks_choose_as_the_full_scores_do():
                     cut += int((~kept & ~(hard & ~hard.all())).sum())
                     cases += 1
     assert cases > 50 and cut > 0
+
+
+def test_a_one_step_hold_scores_the_default_action_as_the_default_policy():
+    """With each candidate held for one step and the default policy after (the ``-cl``
+    variants' ``fallback_hold_steps=1``), the default action's score is the default
+    policy's over the whole window, to the bit; held over the window it is not, wherever the
+    default action changes within it."""
+    env = roundabout_env.parallel_env("penetration", n_cav=8, n_hdv=4, hdv_on_ring=2)
+    obs, _ = env.reset(seed=1)
+    planner = planners.make("mcts-d8", iterations=40)
+    planner.reset(0)
+    cases = held_differs = 0
+    for step_no in range(60):
+        snap = env.snapshot()
+        actions = planner.act(obs, snap)
+        obs, *_ = env.step(actions)
+        if step_no % 6 or not env.agents:
+            continue
+        tree, view = planner.last_tree, planner._world
+        slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
+        common = (tree.sf, tree.si, tree.st, tree.default, *view.geo, view.kp_nominal,
+                  view.sp, view.horizon, view.levels, slots, 8)
+        path = np.full(slots.size, -1, dtype=np.int64)
+        for k in range(min(slots.size, 3)):
+            own = reference_action(tree.default[0, slots[k]])
+            policy = held_risk(0, k, -1, path, *common, 8, np.inf)
+            assert held_risk(0, k, own, path, *common, 1, np.inf) == policy
+            held_differs += held_risk(0, k, own, path, *common, 8, np.inf) != policy
+            cases += 1
+    assert cases > 20 and held_differs > 0
 
 
 def test_accelerates_on_a_free_road(single):
@@ -468,6 +499,10 @@ def test_variants_are_configs():
     assert not base.config.rollout_noise
     assert {d8.name, d3.name, base.name} == {"mcts-d8", "mcts-d3", "mcts-baseline"}
     assert planners.make("mcts-d8", iterations=7).config.iterations == 7
+    cl, hv_cl = planners.make("mcts-d8-cl"), planners.make("mcts-d8-hv-cl")
+    assert cl.config == dataclasses.replace(d8.config, fallback_hold_steps=1)
+    assert hv_cl.config == dataclasses.replace(planners.make("mcts-d8-hv").config,
+                                               fallback_hold_steps=1)
 
 
 def test_bad_config_is_refused():
@@ -483,6 +518,8 @@ def test_bad_config_is_refused():
         MctsConfig(horizon_value=1.0, gamma=1.0)
     with pytest.raises(ValueError, match="fallback_steps must be >= 1"):
         MctsConfig(fallback_steps=0)
+    with pytest.raises(ValueError, match="fallback_hold_steps must be >= 1"):
+        MctsConfig(fallback_hold_steps=0)
     with pytest.raises(ValueError, match="standoff_s must be > 0"):
         MctsConfig(standoff_s=0.0)
     with pytest.raises(ValueError, match="None in the decoupled mode"):
