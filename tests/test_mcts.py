@@ -220,16 +220,14 @@ def test_the_fallback_avoids_hard_candidates_while_it_has_others():
     assert np.array_equal(every, risks) and least_risky(every) == 2
 
 
-def test_held_risks_choose_as_the_full_scores_do():
-    """held_risks (skipping HARD candidates, stopping a candidate above the bound) makes the
-    fallback's choice and bound of the full held_risk scores, whatever order it scores
-    them in; the scores it keeps are the full ones; and it does stop some."""
+def fallback_scenes():
+    """Every 6th decision of ``mcts-d8`` (40 iterations) in 60 steps of a crowded scene (8
+    CAVs, 4 HDVs): its tree, its ``[A]`` CAV slots, ``held_risk``'s arguments from ``sf`` to
+    the window ``d_max = 8``, and ``[A]`` earlier actions, all -1 (the default)."""
     env = roundabout_env.parallel_env("penetration", n_cav=8, n_hdv=4, hdv_on_ring=2)
     obs, _ = env.reset(seed=1)
     planner = planners.make("mcts-d8", iterations=40)
     planner.reset(0)
-    rng = np.random.default_rng(0)
-    cut = cases = 0
     for step_no in range(60):
         snap = env.snapshot()
         actions = planner.act(obs, snap)
@@ -239,17 +237,26 @@ def test_held_risks_choose_as_the_full_scores_do():
         tree, view = planner.last_tree, planner._world
         slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
         common = (tree.sf, tree.si, tree.st, tree.default, *view.geo, view.kp_nominal,
-                  view.sp, view.horizon, view.levels, slots, 8, 8)
-        path = np.full(slots.size, -1, dtype=np.int64)
+                  view.sp, view.horizon, view.levels, slots, 8)
+        yield tree, slots, common, np.full(slots.size, -1, dtype=np.int64)
+
+
+def test_held_risks_choose_as_the_full_scores_do():
+    """held_risks (skipping HARD candidates, stopping a candidate above the bound) makes the
+    fallback's choice and bound of the full held_risk scores, whatever order it scores
+    them in; the scores it keeps are the full ones; and it does stop some."""
+    rng = np.random.default_rng(0)
+    cut = cases = 0
+    for tree, slots, common, path in fallback_scenes():
         for k in range(min(slots.size, 3)):
             cand = tree.cand[0, :tree.ints[T_N_CAND, 0]] if k == 0 else np.arange(5, 10)
-            full = np.array([held_risk(0, k, a, path, *common, np.inf) for a in cand])
+            full = np.array([held_risk(0, k, a, path, *common, 8, np.inf) for a in cand])
             for hard in (np.zeros(cand.size, bool), np.arange(cand.size) < 2,
                          np.ones(cand.size, bool)):
                 flags = np.where(hard, HARD, 0)
                 for hint in (np.zeros(cand.size), -np.arange(cand.size),
                              rng.random(cand.size)):
-                    risks = held_risks(0, k, cand, hard, hint, path, *common)
+                    risks = held_risks(0, k, cand, hard, hint, path, *common, 8)
                     kept = np.isfinite(risks)
                     assert np.array_equal(risks[kept], full[kept])
                     assert least_risky(risks) == least_risky(soft_first(full, flags))
@@ -264,22 +271,8 @@ def test_a_one_step_hold_scores_the_default_action_as_the_default_policy():
     variants' ``fallback_hold_steps=1``), the default action's score is the default
     policy's over the whole window, to the bit; held over the window it is not, wherever the
     default action changes within it."""
-    env = roundabout_env.parallel_env("penetration", n_cav=8, n_hdv=4, hdv_on_ring=2)
-    obs, _ = env.reset(seed=1)
-    planner = planners.make("mcts-d8", iterations=40)
-    planner.reset(0)
     cases = held_differs = 0
-    for step_no in range(60):
-        snap = env.snapshot()
-        actions = planner.act(obs, snap)
-        obs, *_ = env.step(actions)
-        if step_no % 6 or not env.agents:
-            continue
-        tree, view = planner.last_tree, planner._world
-        slots = np.array([snap.slot(a) for a in snap.agents], dtype=np.int64)
-        common = (tree.sf, tree.si, tree.st, tree.default, *view.geo, view.kp_nominal,
-                  view.sp, view.horizon, view.levels, slots, 8)
-        path = np.full(slots.size, -1, dtype=np.int64)
+    for tree, slots, common, path in fallback_scenes():
         for k in range(min(slots.size, 3)):
             own = reference_action(tree.default[0, slots[k]])
             policy = held_risk(0, k, -1, path, *common, 8, np.inf)
