@@ -498,6 +498,9 @@ HORIZON_VALUE_WEIGHT = 3.0
 """``MctsConfig.horizon_value`` of the registered ``mcts-d8-hv`` [-]."""
 HV_FALLBACK_STEPS = 16
 """``MctsConfig.fallback_steps`` of the registered ``mcts-d8-hv``: twice its horizon [-]."""
+HV_CONFIG = MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
+                       fallback_steps=HV_FALLBACK_STEPS)
+"""The configuration of ``mcts-d8-hv``, which its ``-cl`` and ``-creep`` variants extend."""
 
 
 def mcts_d8_hv(**overrides: Any) -> MctsPlanner:
@@ -506,9 +509,7 @@ def mcts_d8_hv(**overrides: Any) -> MctsPlanner:
     A leaf value for the speed after it, and a fallback that scores an agent's held actions
     over twice its length.
     """
-    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
-                                  fallback_steps=HV_FALLBACK_STEPS),
-                       name="mcts-d8-hv", **overrides)
+    return MctsPlanner(HV_CONFIG, name="mcts-d8-hv", **overrides)
 
 
 CLOSED_LOOP_HOLD_STEPS = 1
@@ -528,9 +529,7 @@ def mcts_d8_cl(**overrides: Any) -> MctsPlanner:
 
 def mcts_d8_hv_cl(**overrides: Any) -> MctsPlanner:
     """``mcts-d8-hv`` whose fallback scores each candidate as its first step only."""
-    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
-                                  fallback_steps=HV_FALLBACK_STEPS,
-                                  fallback_hold_steps=CLOSED_LOOP_HOLD_STEPS),
+    return MctsPlanner(replace(HV_CONFIG, fallback_hold_steps=CLOSED_LOOP_HOLD_STEPS),
                        name="mcts-d8-hv-cl", **overrides)
 
 
@@ -545,9 +544,8 @@ def mcts_d8_hv_creep(**overrides: Any) -> MctsPlanner:
     A CAV that has stood with no safe action for ``STANDOFF_S`` takes its default action
     unless that is ``HARD`` (``MctsConfig.standoff_s``).
     """
-    return MctsPlanner(MctsConfig(d_max=8, horizon_value=HORIZON_VALUE_WEIGHT,
-                                  fallback_steps=HV_FALLBACK_STEPS, standoff_s=STANDOFF_S),
-                       name="mcts-d8-hv-creep", **overrides)
+    return MctsPlanner(replace(HV_CONFIG, standoff_s=STANDOFF_S), name="mcts-d8-hv-creep",
+                       **overrides)
 
 
 def mcts_d8_mode(mode: str, **overrides: Any) -> MctsPlanner:
