@@ -135,7 +135,8 @@ def _hidden_world(monkeypatch, seed):
 @pytest.mark.parametrize("name, overrides", [("idm", {}), ("nash", {}), ("stackelberg", {}),
                                              ("mcts-d8", {"iterations": 30}),
                                              ("mcts-d8-belief", {"iterations": 30}),
-                                             ("mcts-d8-hv", {"iterations": 30}), ("ppo", {}),
+                                             ("mcts-d8-hv", {"iterations": 30}),
+                                             ("mcts-d8-hv-cl", {"iterations": 30}), ("ppo", {}),
                                              ("distilled", {}), ("distilled+shield", {})])
 def test_no_planner_can_tell_worlds_apart_that_differ_only_in_hidden_fields(
         monkeypatch, name, overrides):
